@@ -1,0 +1,80 @@
+"""The ``polycheck`` console script.
+
+Subcommands are plug-ins found through the ``polycheck.commands`` entry-point group: each entry point names
+a :class:`Command` object. Only the chosen subcommand's module is imported, so ``polycheck`` never imports
+the server or the model unless asked to (and ``polycheck --help`` imports neither).
+
+A command module stays light at import time: heavy imports (fastapi, torch, matplotlib) go inside ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from importlib.metadata import EntryPoint, entry_points
+
+ENTRY_POINT_GROUP = "polycheck.commands"
+
+
+@dataclass(frozen=True)
+class Command:
+    """One subcommand: ``add_arguments(parser)`` declares its options, ``run(args)`` returns an exit code."""
+
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+    extra: str | None = None  # the pip extra it needs, named in the error when an import fails
+
+
+def _commands() -> dict[str, EntryPoint]:
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def _usage(commands: dict[str, EntryPoint]) -> str:
+    names = "\n".join(f"  {name}" for name in sorted(commands))
+    return (
+        "usage: polycheck <command> [options]\n\n"
+        f"commands:\n{names}\n\n"
+        "`polycheck <command> --help` describes one command."
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the process exit code."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    commands = _commands()
+    if not args or args[0] in ("-h", "--help"):
+        print(_usage(commands))
+        return 0 if args else 2
+    if args[0] == "--version":
+        from polycheck import __version__
+
+        print(__version__)
+        return 0
+    name = args[0]
+    if name not in commands:
+        print(f"polycheck: unknown command {name!r}\n\n{_usage(commands)}", file=sys.stderr)
+        return 2
+    try:
+        command = commands[name].load()
+    except ImportError as exc:
+        print(f"polycheck {name}: cannot load the command ({exc})", file=sys.stderr)
+        return 1
+    if not isinstance(command, Command):
+        print(f"polycheck {name}: entry point does not name a polycheck.cli.Command", file=sys.stderr)
+        return 1
+    parser = argparse.ArgumentParser(prog=f"polycheck {name}", description=command.help)
+    command.add_arguments(parser)
+    namespace = parser.parse_args(args[1:])
+    try:
+        return int(command.run(namespace))
+    except ImportError as exc:
+        hint = f" (pip install 'polycheck[{command.extra}]')" if command.extra else ""
+        print(f"polycheck {name}: a dependency is missing: {exc}{hint}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,359 @@
+"""Fitting ``PolyTrajectory`` to recorded box trajectories (the paper's label fitting, Fig. 1).
+
+The paper's objective is the total squared distance between recorded and fitted box corners over all four
+corners and all samples, with the fitted rotation built from the *normalised* ``(s, c)`` pair. Because the
+box is centred on its centroid, that objective splits exactly into a centroid term and a heading term; see
+:func:`fit` for the derivation and what it buys.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from polycheck import basis
+from polycheck._typing import ArrayLike, NDArrayFloat
+from polycheck._validation import as_float_array, as_positive_float, first_true_index, format_index
+from polycheck.trajectory import CORNER_SIGNS, PolyTrajectory
+
+
+@dataclass(frozen=True)
+class FitInfo:
+    """Diagnostics of one :func:`fit` call; arrays have the batch shape ``(...)`` of the poses.
+
+    Attributes:
+        centroid_sse: ``(...)`` m^2, ``sum_t w_t |delta c_t|^2`` at the optimum (shared by both rows below).
+        heading_linear: ``(...)`` ``sum_t w_t sin^2(delta theta_t / 2)`` of the linear start.
+        heading_refined: ``(...)`` the same after refinement (never larger than ``heading_linear``).
+        iterations: ``(...)`` accepted Gauss–Newton steps.
+        linear: the trajectory of the linear start (unnormalised ``sin, cos`` fitted by least squares).
+    """
+
+    centroid_sse: NDArrayFloat
+    heading_linear: NDArrayFloat
+    heading_refined: NDArrayFloat
+    iterations: NDArrayFloat
+    linear: PolyTrajectory
+
+    def objective(self, extent: ArrayLike, refined: bool = True) -> NDArrayFloat:
+        """``(...)`` m^2: the paper's corner objective ``4 SSE_c + 4 (L^2 + W^2) H`` for boxes ``extent``."""
+        ext = np.asarray(extent, dtype=np.float64)
+        heading = self.heading_refined if refined else self.heading_linear
+        return 4.0 * self.centroid_sse + 4.0 * (ext[..., 0] ** 2 + ext[..., 1] ** 2) * heading
+
+
+def _check_times(times: ArrayLike) -> NDArrayFloat:
+    t = as_float_array("times", times)
+    if t.ndim != 1:
+        raise ValueError(f"times: expected shape (K,), got {t.shape}")
+    if t.size and t[0] < 0:
+        raise ValueError(f"times[0] = {t[0]!r} s: expected >= 0 (t = 0 is the reference time)")
+    steps = np.diff(t)
+    if (steps <= 0).any():
+        i = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise ValueError(f"times[{i}] = {t[i]!r} s: expected strictly increasing times")
+    return t
+
+
+def _weighted_lstsq(design: NDArrayFloat, target: NDArrayFloat, weights: NDArrayFloat) -> NDArrayFloat:
+    """``argmin_a sum_t w_t (design a - target)^2`` for ``target (K, R)``: ``(D, R)``, via SVD-based lstsq."""
+    root = np.sqrt(weights)[:, None]
+    solution, *_ = np.linalg.lstsq(design * root, target * root, rcond=None)
+    return np.asarray(solution)
+
+
+def _wrap(angle: NDArrayFloat) -> NDArrayFloat:
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _heading_cost(params: NDArrayFloat, design: NDArrayFloat, theta: NDArrayFloat, w: NDArrayFloat) -> float:
+    size = design.shape[1]
+    s = design @ params[:size]
+    c = design @ params[size:]
+    half = 0.5 * _wrap(np.arctan2(s, c) - theta)
+    return float(np.sum(w * np.sin(half) ** 2))
+
+
+def _normalise_gauge(params: NDArrayFloat, design: NDArrayFloat) -> NDArrayFloat:
+    """Scale ``(s, c)`` so that ``mean_t(s^2 + c^2) = 1`` (the objective ignores this scale)."""
+    size = design.shape[1]
+    norm2 = np.mean((design @ params[:size]) ** 2 + (design @ params[size:]) ** 2)
+    return params / np.sqrt(norm2) if norm2 > 0 else params
+
+
+def _refine_heading(
+    params: NDArrayFloat,
+    design: NDArrayFloat,
+    theta: NDArrayFloat,
+    w: NDArrayFloat,
+    max_iterations: int,
+) -> tuple[NDArrayFloat, float, int]:
+    """Damped Gauss–Newton (Levenberg–Marquardt) on ``r_t = sqrt(w_t) sin(delta theta_t / 2)``.
+
+    The objective is invariant to a common positive scale of ``(s, c)``, so the Jacobian has a null
+    direction; a gauge residual ``mean(s^2 + c^2) - 1`` fixes it and the accepted point is renormalised.
+    A step is accepted only when it lowers the objective, so the result never exceeds the start.
+    """
+    size = design.shape[1]
+    root = np.sqrt(w)
+    cost = _heading_cost(params, design, theta, w)
+    # Undamped Gauss–Newton first: the problem has near-null directions (multiplying (s, c) by a
+    # positive function leaves the heading unchanged), so a damping floor would stall convergence there.
+    damping = 0.0
+    accepted = 0
+    for _ in range(max_iterations):
+        if cost <= 1e-30:
+            break
+        s = design @ params[:size]
+        c = design @ params[size:]
+        norm2 = s * s + c * c
+        half = 0.5 * _wrap(np.arctan2(s, c) - theta)
+        residual = root * np.sin(half)
+        dtheta = np.concatenate([(c / norm2)[:, None] * design, (-s / norm2)[:, None] * design], axis=1)
+        jac = (root * 0.5 * np.cos(half))[:, None] * dtheta
+        gauge = (2.0 / len(s)) * np.concatenate([s @ design, c @ design])
+        gauge_residual = np.mean(norm2) - 1.0
+        improved = converged = False
+        while damping < 1e12:
+            lhs = np.vstack([jac, gauge[None, :], np.sqrt(damping) * np.eye(2 * size)])
+            rhs = -np.concatenate([residual, [gauge_residual], np.zeros(2 * size)])
+            step, *_ = np.linalg.lstsq(lhs, rhs, rcond=None)
+            trial = _normalise_gauge(params + step, design)
+            trial_cost = _heading_cost(trial, design, theta, w)
+            if trial_cost < cost:
+                converged = cost - trial_cost <= 1e-15 * cost
+                params, cost = trial, trial_cost
+                damping = damping / 10.0 if damping > 1e-12 else 0.0
+                improved = True
+                accepted += 1
+                break
+            damping = max(damping * 10.0, 1e-9)
+        if not improved or converged:
+            break
+    return params, cost, accepted
+
+
+def fit(
+    times: ArrayLike,
+    poses: ArrayLike,
+    degree: int,
+    extent: ArrayLike | None = None,
+    weights: ArrayLike | None = None,
+    scales: ArrayLike | None = None,
+    *,
+    horizon: float | None = None,
+    scale_degree: int = 1,
+    refine: bool = True,
+    max_iterations: int = 100,
+    return_info: bool = False,
+) -> PolyTrajectory | tuple[PolyTrajectory, FitInfo]:
+    r"""Fit polynomial trajectories to recorded box poses by the paper's corner objective.
+
+    **The objective splits.** For a box of length L and width W centred on its centroid, with body-frame
+    corners ``p_k`` (``sum_k p_k = 0``, ``sum_k |p_k|^2 = L^2 + W^2``), recorded pose ``(c, R)`` and fitted
+    pose ``(c^, R^)`` (R^ from the normalised ``(s, c)``), the corner error summed over the four corners is
+
+        sum_k |dc + (R^ - R) p_k|^2 = 4 |dc|^2 + 2 dc . (R^ - R) sum_k p_k + sum_k |(R(dtheta) - I) p_k|^2
+                                    = 4 |dc|^2 + 4 (L^2 + W^2) sin^2(dtheta / 2),
+
+    since ``|(R(a) - I) p|^2 = 2 |p|^2 (1 - cos a) = 4 |p|^2 sin^2(a / 2)``. Summed over samples with
+    weights ``w_t``, the centroid coefficients appear only in the first term and the heading coefficients
+    only in the second, and the box size only scales the second term by a positive constant.
+
+    **The centroid is optimal.** ``c_x`` and ``c_y`` are linear in their coefficients, so minimising
+    ``sum_t w_t |dc_t|^2`` is a weighted linear least-squares problem, solved exactly (SVD-based lstsq in
+    float64 on the power basis over ``tau in [0, 1]``, the positions centred first; never the normal
+    equations). Its minimiser is the global minimiser of the first term, and since the second term does not
+    depend on these coefficients, it is the centroid part of the global minimiser of the whole objective —
+    for any box size, which therefore does not change the fit.
+
+    **The heading** minimises ``sum_t w_t sin^2(dtheta_t / 2)``, nonlinear because the rotation is
+    normalised. The linear start fits ``s`` to ``sin theta_t`` and ``c`` to ``cos theta_t`` by least
+    squares (the paper's plain method); damped Gauss–Newton then refines it with the scale gauge fixed
+    (``mean_t(s^2 + c^2) = 1``), accepting only steps that lower the objective, so the refined objective
+    never exceeds the linear start's. Headings are unwrapped first. Samples whose yaw is NaN (pedestrians)
+    do not enter the heading term; with no yaw at all the heading is the constant 0.
+
+    Data sampled from a trajectory of degree <= ``degree`` is reproduced (to about 1e-9 m at the corners).
+
+    Args:
+        times: ``(K,)`` seconds, strictly increasing, ``>= 0`` (t = 0 is the reference time).
+        poses: ``(..., K, 3)`` [x, y, yaw]: metres, radians CCW from +x; yaw may be NaN.
+        degree: mean degree d in 0..8; needs ``K >= d + 1`` samples.
+        extent: optional ``(2,)`` or ``(..., 2)`` [length, width] m; it does not change the minimiser (see
+            above) and only enters ``FitInfo.objective``; validated when given.
+        weights: optional ``(K,)`` non-negative per-sample weights (default 1).
+        scales: optional ``(..., K, C)`` per-sample Laplace scales b > 0 (C = 2 or 4), fitted as
+            ``log b`` by least squares with degree ``scale_degree``.
+        horizon: T in seconds (default ``times[-1]``); every time must be ``<= T``.
+        scale_degree: degree k of the log-scale polynomials.
+        refine: run the Gauss–Newton refinement (False keeps the linear start).
+        max_iterations: cap on Gauss–Newton iterations per trajectory.
+        return_info: also return a :class:`FitInfo`.
+
+    Returns:
+        A ``PolyTrajectory`` with batch shape ``(...)`` (and its ``FitInfo`` if asked).
+
+    Raises:
+        ValueError: shapes, NaN/inf (yaw NaN excepted), too few samples, non-increasing times, bad weights
+            or scales; the message names the argument and index.
+    """
+    t = _check_times(times)
+    pose_arr = as_float_array("poses", poses, min_ndim=2, trailing=(t.shape[0], 3), finite=False)
+    if not np.isfinite(pose_arr[..., :2]).all():
+        index = first_true_index(~np.isfinite(pose_arr[..., :2]))
+        raise ValueError(f"poses{format_index(index)} = {pose_arr[index]!r}: expected a finite x, y")
+    if np.isinf(pose_arr[..., 2]).any():
+        index = first_true_index(np.isinf(pose_arr[..., 2]))
+        raise ValueError(f"poses{format_index((*index, 2))}: yaw must be finite or NaN")
+    if not isinstance(degree, (int, np.integer)) or isinstance(degree, bool):
+        raise TypeError(f"degree: expected an int, got {type(degree).__name__}")
+    if not 0 <= degree <= basis.MAX_DEGREE:
+        raise ValueError(f"degree = {degree}: expected 0..{basis.MAX_DEGREE}")
+    n_samples = t.shape[0]
+    if n_samples < degree + 1:
+        raise ValueError(f"times: degree {degree} needs at least {degree + 1} samples, got {n_samples}")
+    T = float(t[-1]) if horizon is None else as_positive_float("horizon", horizon)
+    if not T > 0:
+        raise ValueError("times: with a single sample at t = 0, pass horizon= explicitly")
+    if t[-1] > T * (1 + 1e-12):
+        raise ValueError(f"times[-1] = {t[-1]!r} s: expected <= horizon = {T} s")
+    w = np.ones(n_samples) if weights is None else as_float_array("weights", weights, shape=(n_samples,))
+    if (w < 0).any():
+        i = int(np.flatnonzero(w < 0)[0])
+        raise ValueError(f"weights[{i}] = {w[i]!r}: expected >= 0")
+    if np.count_nonzero(w) < degree + 1:
+        raise ValueError(f"weights: degree {degree} needs at least {degree + 1} samples with weight > 0")
+    batch_shape = pose_arr.shape[:-2]
+    if extent is not None:
+        ext = as_float_array("extent", extent, trailing=(2,))
+        if (ext <= 0).any():
+            index = first_true_index(ext <= 0)
+            raise ValueError(f"extent{format_index(index)} = {ext[index]!r}: expected > 0 (metres)")
+        try:
+            np.broadcast_to(ext, (*batch_shape, 2))
+        except ValueError as exc:
+            raise ValueError(f"extent: expected shape (2,) or {(*batch_shape, 2)}, got {ext.shape}") from exc
+
+    design = basis.vandermonde(t / T, degree)
+    flat = pose_arr.reshape(-1, n_samples, 3)
+    batch = flat.shape[0]
+
+    # Centroid: one weighted lstsq for every series at once; centring keeps the coefficients small.
+    origin = flat[:, :, :2].mean(axis=1)  # (B, 2)
+    targets = (flat[:, :, :2] - origin[:, None, :]).transpose(1, 0, 2).reshape(n_samples, 2 * batch)
+    centroid = _weighted_lstsq(design, targets, w).reshape(degree + 1, batch, 2).transpose(1, 2, 0)
+    centroid[:, :, 0] += origin
+    residual = design @ centroid.transpose(2, 0, 1).reshape(degree + 1, 2 * batch)
+    residual = residual.reshape(n_samples, batch, 2).transpose(1, 0, 2) - flat[:, :, :2]
+    centroid_sse = np.einsum("t,btk->b", w, residual**2)
+
+    mean = np.zeros((batch, 4, degree + 1))
+    mean[:, :2] = centroid
+    heading_linear = np.zeros(batch)
+    heading_refined = np.zeros(batch)
+    iterations = np.zeros(batch)
+    linear_mean = mean.copy()
+    for b in range(batch):
+        yaw = flat[b, :, 2]
+        known = np.isfinite(yaw)
+        wb = np.where(known, w, 0.0)
+        if np.count_nonzero(wb) == 0:
+            mean[b, 3, 0] = linear_mean[b, 3, 0] = 1.0  # no heading information: constant heading 0
+            continue
+        if known.all():
+            theta = np.unwrap(yaw)
+        else:  # unwrap across the gaps left by missing yaw
+            theta = np.zeros(n_samples)
+            theta[known] = np.unwrap(yaw[known])
+        sol = _weighted_lstsq(design[known], np.stack([np.sin(theta), np.cos(theta)], axis=1)[known], wb[known])
+        params = _normalise_gauge(np.concatenate([sol[:, 0], sol[:, 1]]), design)
+        linear_mean[b, 2], linear_mean[b, 3] = params[: degree + 1], params[degree + 1 :]
+        heading_linear[b] = _heading_cost(params, design, theta, wb)
+        if refine:
+            params, cost, steps = _refine_heading(params, design, theta, wb, max_iterations)
+            heading_refined[b] = cost
+            iterations[b] = steps
+        else:
+            heading_refined[b] = heading_linear[b]
+        mean[b, 2], mean[b, 3] = params[: degree + 1], params[degree + 1 :]
+
+    log_scale = None
+    if scales is not None:
+        sc = as_float_array("scales", scales, trailing=(n_samples, None))
+        if sc.shape[:-2] != batch_shape or sc.shape[-1] not in (2, 4):
+            raise ValueError(f"scales: expected shape {(*batch_shape, n_samples, 'C')} with C in (2, 4), got {sc.shape}")
+        if (sc <= 0).any():
+            index = first_true_index(sc <= 0)
+            raise ValueError(f"scales{format_index(index)} = {sc[index]!r}: expected > 0")
+        if not 0 <= scale_degree <= basis.MAX_DEGREE or n_samples < scale_degree + 1:
+            raise ValueError(f"scale_degree = {scale_degree}: expected 0..{min(basis.MAX_DEGREE, n_samples - 1)}")
+        n_comp = sc.shape[-1]
+        flat_sc = np.log(sc.reshape(batch, n_samples, n_comp)).transpose(1, 0, 2).reshape(n_samples, -1)
+        ls = _weighted_lstsq(basis.vandermonde(t / T, scale_degree), flat_sc, w)
+        log_scale = ls.reshape(scale_degree + 1, batch, n_comp).transpose(1, 2, 0).reshape(
+            *batch_shape, n_comp, scale_degree + 1
+        )
+
+    traj = PolyTrajectory(mean.reshape(*batch_shape, 4, degree + 1), T, log_scale)
+    if not return_info:
+        return traj
+    info = FitInfo(
+        centroid_sse=centroid_sse.reshape(batch_shape),
+        heading_linear=heading_linear.reshape(batch_shape),
+        heading_refined=heading_refined.reshape(batch_shape),
+        iterations=iterations.reshape(batch_shape),
+        linear=PolyTrajectory(linear_mean.reshape(*batch_shape, 4, degree + 1), T, log_scale),
+    )
+    return traj, info
+
+
+def _recorded_corners(poses: NDArrayFloat, extent: NDArrayFloat) -> NDArrayFloat:
+    """``(..., K, 4, 2)`` corners of recorded poses ``(..., K, 3)``; NaN yaw → the centroid itself."""
+    half = np.broadcast_to(extent, (*poses.shape[:-2], 2)) / 2.0
+    body = CORNER_SIGNS * half[..., None, None, :]
+    yaw = poses[..., 2]
+    known = np.isfinite(yaw)
+    cos, sin = np.cos(np.where(known, yaw, 0.0)), np.sin(np.where(known, yaw, 0.0))
+    bx, by = body[..., 0], body[..., 1]
+    x = poses[..., 0, None] + cos[..., None] * bx - sin[..., None] * by
+    y = poses[..., 1, None] + sin[..., None] * bx + cos[..., None] * by
+    return np.stack([x, y], axis=-1)
+
+
+def corner_errors(
+    traj: PolyTrajectory, times: ArrayLike, poses: ArrayLike, extent: ArrayLike
+) -> NDArrayFloat:
+    """``(..., K, 4)`` metres: distance between each fitted and recorded corner.
+
+    Samples whose recorded yaw is NaN (heading not observed) count the centroid distance instead.
+
+    Args:
+        traj: batch shape ``(...)``.
+        times: ``(K,)`` seconds.
+        poses: ``(..., K, 3)`` recorded [x, y, yaw].
+        extent: ``(2,)`` or ``(..., 2)`` [length, width] m.
+    """
+    t = _check_times(times)
+    pose_arr = as_float_array("poses", poses, trailing=(t.shape[0], 3), finite=False)
+    if not np.isfinite(pose_arr[..., :2]).all():
+        index = first_true_index(~np.isfinite(pose_arr[..., :2]))
+        raise ValueError(f"poses{format_index(index)}: expected a finite x, y")
+    ext = as_float_array("extent", extent, trailing=(2,))
+    fitted = traj.corners(t, ext)
+    recorded = _recorded_corners(pose_arr, ext)
+    err = np.linalg.norm(fitted - recorded, axis=-1)
+    centre = np.linalg.norm(traj.values(t)[..., :2] - pose_arr[..., :2], axis=-1)
+    return np.where(np.isfinite(pose_arr[..., 2])[..., None], err, centre[..., None])
+
+
+def max_corner_error(
+    traj: PolyTrajectory, times: ArrayLike, poses: ArrayLike, extent: ArrayLike
+) -> NDArrayFloat:
+    """``(...)`` metres: the paper's metric, the largest corner distance over all corners and samples.
+
+    It bounds how far any point of the fitted box strays from the recorded box, hence what a collision
+    check on the fit can be wrong by. Arguments as in :func:`corner_errors`.
+    """
+    return np.asarray(corner_errors(traj, times, poses, extent).max(axis=(-1, -2)))
