@@ -34,6 +34,7 @@ def as_float_array(
     trailing: Sequence[int | None] | None = None,
     finite: bool = True,
     allow_nan: bool = False,
+    copy: bool = False,
 ) -> NDArrayFloat:
     """Convert ``value`` to a C-contiguous float64 array and check it.
 
@@ -45,6 +46,7 @@ def as_float_array(
         trailing: required trailing dimensions (``None`` matches any length), e.g. ``(4, None)``.
         finite: reject NaN and +-inf.
         allow_nan: with ``finite``, accept NaN (e.g. padding) but still reject +-inf.
+        copy: always return a new array (value objects must not share memory with the caller).
 
     Raises:
         TypeError: the value is not numeric.
@@ -58,7 +60,7 @@ def as_float_array(
         np.issubdtype(raw.dtype, np.integer) or np.issubdtype(raw.dtype, np.floating)
     ):
         raise TypeError(f"{name}: expected a real numeric array, got dtype {raw.dtype}")
-    array = np.asarray(raw, dtype=np.float64, order="C")
+    array = np.array(raw, dtype=np.float64, order="C", copy=True if copy else None)
     if shape is not None:
         ok = array.ndim == len(shape) and all(s is None or s == n for s, n in zip(shape, array.shape))
         if not ok:
@@ -79,7 +81,7 @@ def as_float_array(
         if bad.any():
             index = first_true_index(bad)
             raise ValueError(
-                f"{name}{format_index(index)} = {array[index]!r}: expected a finite number"
+                f"{name}{format_index(index)} = {float(array[index])!r}: expected a finite number"
             )
     return array
 

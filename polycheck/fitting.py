@@ -48,11 +48,11 @@ def _check_times(times: ArrayLike) -> NDArrayFloat:
     if t.ndim != 1:
         raise ValueError(f"times: expected shape (K,), got {t.shape}")
     if t.size and t[0] < 0:
-        raise ValueError(f"times[0] = {t[0]!r} s: expected >= 0 (t = 0 is the reference time)")
+        raise ValueError(f"times[0] = {float(t[0])!r} s: expected >= 0 (t = 0 is the reference time)")
     steps = np.diff(t)
     if (steps <= 0).any():
         i = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise ValueError(f"times[{i}] = {t[i]!r} s: expected strictly increasing times")
+        raise ValueError(f"times[{i}] = {float(t[i])!r} s: expected strictly increasing times")
     return t
 
 
@@ -82,6 +82,29 @@ def _normalise_gauge(params: NDArrayFloat, design: NDArrayFloat) -> NDArrayFloat
     return params / np.sqrt(norm2) if norm2 > 0 else params
 
 
+def _cross_product_start(design: NDArrayFloat, theta: NDArrayFloat, w: NDArrayFloat) -> NDArrayFloat:
+    """A second start: ``(s, c)`` minimising ``sum_t w_t (s_t cos theta_t - c_t sin theta_t)^2`` at unit norm.
+
+    The residual is ``|(s, c)| sin(delta theta)``, linear in the coefficients, and zero for data sampled
+    from a polynomial trajectory, which it recovers exactly even where ``(s, c)`` passes near the origin
+    and the plain start (fitting unit-norm ``sin, cos``) is poor. When the data need a lower degree, the
+    null space holds every ``q(tau) (s, c)``; the member most aligned with the recorded headings is taken.
+    """
+    root = np.sqrt(w)[:, None]
+    system = np.concatenate([np.cos(theta)[:, None] * design, -np.sin(theta)[:, None] * design], axis=1) * root
+    _, sigma, vt = np.linalg.svd(system, full_matrices=True)
+    sigma = np.concatenate([sigma, np.zeros(vt.shape[0] - sigma.shape[0])])
+    null = vt[sigma <= max(sigma[0] * 1e-10, sigma[-1])].T  # (2D, m), m >= 1
+    size = design.shape[1]
+    align = np.concatenate([(w * np.sin(theta)) @ design, (w * np.cos(theta)) @ design])
+    direction = null @ (null.T @ align)
+    norm = np.linalg.norm(direction)
+    params = direction / norm if norm > 0 else null[:, 0]
+    if np.sum(w * (np.sin(theta) * (design @ params[:size]) + np.cos(theta) * (design @ params[size:]))) < 0:
+        params = -params
+    return _normalise_gauge(params, design)
+
+
 def _refine_heading(
     params: NDArrayFloat,
     design: NDArrayFloat,
@@ -91,16 +114,21 @@ def _refine_heading(
 ) -> tuple[NDArrayFloat, float, int]:
     """Damped Gauss–Newton (Levenberg–Marquardt) on ``r_t = sqrt(w_t) sin(delta theta_t / 2)``.
 
-    The objective is invariant to a common positive scale of ``(s, c)``, so the Jacobian has a null
-    direction; a gauge residual ``mean(s^2 + c^2) - 1`` fixes it and the accepted point is renormalised.
-    A step is accepted only when it lowers the objective, so the result never exceeds the start.
+    The objective is invariant to multiplying ``(s, c)`` by any positive function, so the Jacobian has a
+    null direction (the common scale; a gauge residual ``mean(s^2 + c^2) - 1`` fixes it, and the accepted
+    point is renormalised) and, when the data need a lower degree than fitted, near-null ones (multipliers
+    ``1 + a tau``). An undamped step can run far along those and flip the heading; a damping floor stalls
+    convergence in directions that do matter. So ``design`` must have orthonormal columns (the Q of a QR
+    of the power basis: in the power basis itself the Jacobian's condition number reaches 1e11 at degree
+    8), and each iteration takes one SVD of the Jacobian and tries truncated and damped steps, keeping the
+    best. A step is accepted only when it lowers the objective, so the result never exceeds the start.
     """
     size = design.shape[1]
     root = np.sqrt(w)
     cost = _heading_cost(params, design, theta, w)
-    # Undamped Gauss–Newton first: the problem has near-null directions (multiplying (s, c) by a
-    # positive function leaves the heading unchanged), so a damping floor would stall convergence there.
-    damping = 0.0
+    # (truncation of the pseudo-inverse, relative to sigma_max) and (damping mu / sigma_max^2)
+    truncations = (1e-14, 1e-10)
+    dampings = (1e-16, 1e-12, 1e-8, 1e-4, 1e-2, 1.0, 1e2)
     accepted = 0
     for _ in range(max_iterations):
         if cost <= 1e-30:
@@ -109,27 +137,28 @@ def _refine_heading(
         c = design @ params[size:]
         norm2 = s * s + c * c
         half = 0.5 * _wrap(np.arctan2(s, c) - theta)
-        residual = root * np.sin(half)
         dtheta = np.concatenate([(c / norm2)[:, None] * design, (-s / norm2)[:, None] * design], axis=1)
-        jac = (root * 0.5 * np.cos(half))[:, None] * dtheta
-        gauge = (2.0 / len(s)) * np.concatenate([s @ design, c @ design])
-        gauge_residual = np.mean(norm2) - 1.0
-        improved = converged = False
-        while damping < 1e12:
-            lhs = np.vstack([jac, gauge[None, :], np.sqrt(damping) * np.eye(2 * size)])
-            rhs = -np.concatenate([residual, [gauge_residual], np.zeros(2 * size)])
-            step, *_ = np.linalg.lstsq(lhs, rhs, rcond=None)
-            trial = _normalise_gauge(params + step, design)
+        jac = np.vstack([
+            (root * 0.5 * np.cos(half))[:, None] * dtheta,
+            (2.0 / len(s)) * np.concatenate([s @ design, c @ design])[None, :],
+        ])
+        residual = np.concatenate([root * np.sin(half), [np.mean(norm2) - 1.0]])
+        u, sigma, vt = np.linalg.svd(jac, full_matrices=False)
+        projected = u.T @ residual
+        gains = [np.where(sigma > sigma[0] * k, 1.0 / np.where(sigma > 0, sigma, 1.0), 0.0) for k in truncations]
+        gains += [sigma / (sigma**2 + mu * sigma[0] ** 2) for mu in dampings]
+        best, best_cost = params, cost
+        for gain in gains:
+            trial = _normalise_gauge(params - vt.T @ (gain * projected), design)
             trial_cost = _heading_cost(trial, design, theta, w)
-            if trial_cost < cost:
-                converged = cost - trial_cost <= 1e-15 * cost
-                params, cost = trial, trial_cost
-                damping = damping / 10.0 if damping > 1e-12 else 0.0
-                improved = True
-                accepted += 1
-                break
-            damping = max(damping * 10.0, 1e-9)
-        if not improved or converged:
+            if trial_cost < best_cost:
+                best, best_cost = trial, trial_cost
+        if best_cost >= cost:
+            break
+        converged = cost - best_cost <= 1e-12 * cost and best_cost < 1e-20
+        params, cost = best, best_cost
+        accepted += 1
+        if converged:
             break
     return params, cost, accepted
 
@@ -172,7 +201,8 @@ def fit(
     normalised. The linear start fits ``s`` to ``sin theta_t`` and ``c`` to ``cos theta_t`` by least
     squares (the paper's plain method); damped Gauss–Newton then refines it with the scale gauge fixed
     (``mean_t(s^2 + c^2) = 1``), accepting only steps that lower the objective, so the refined objective
-    never exceeds the linear start's. Headings are unwrapped first. Samples whose yaw is NaN (pedestrians)
+    never exceeds the linear start's. A second start (the unit-norm ``(s, c)`` whose cross product with the
+    recorded heading vectors is least, exact for polynomial data) is refined too, and the better kept. Headings are unwrapped first. Samples whose yaw is NaN (pedestrians)
     do not enter the heading term; with no yaw at all the heading is the constant 0.
 
     Data sampled from a trajectory of degree <= ``degree`` is reproduced (to about 1e-9 m at the corners).
@@ -203,7 +233,7 @@ def fit(
     pose_arr = as_float_array("poses", poses, min_ndim=2, trailing=(t.shape[0], 3), finite=False)
     if not np.isfinite(pose_arr[..., :2]).all():
         index = first_true_index(~np.isfinite(pose_arr[..., :2]))
-        raise ValueError(f"poses{format_index(index)} = {pose_arr[index]!r}: expected a finite x, y")
+        raise ValueError(f"poses{format_index(index)} = {float(pose_arr[index])!r}: expected a finite x, y")
     if np.isinf(pose_arr[..., 2]).any():
         index = first_true_index(np.isinf(pose_arr[..., 2]))
         raise ValueError(f"poses{format_index((*index, 2))}: yaw must be finite or NaN")
@@ -218,11 +248,11 @@ def fit(
     if not T > 0:
         raise ValueError("times: with a single sample at t = 0, pass horizon= explicitly")
     if t[-1] > T * (1 + 1e-12):
-        raise ValueError(f"times[-1] = {t[-1]!r} s: expected <= horizon = {T} s")
+        raise ValueError(f"times[-1] = {float(t[-1])!r} s: expected <= horizon = {T} s")
     w = np.ones(n_samples) if weights is None else as_float_array("weights", weights, shape=(n_samples,))
     if (w < 0).any():
         i = int(np.flatnonzero(w < 0)[0])
-        raise ValueError(f"weights[{i}] = {w[i]!r}: expected >= 0")
+        raise ValueError(f"weights[{i}] = {float(w[i])!r}: expected >= 0")
     if np.count_nonzero(w) < degree + 1:
         raise ValueError(f"weights: degree {degree} needs at least {degree + 1} samples with weight > 0")
     batch_shape = pose_arr.shape[:-2]
@@ -230,7 +260,7 @@ def fit(
         ext = as_float_array("extent", extent, trailing=(2,))
         if (ext <= 0).any():
             index = first_true_index(ext <= 0)
-            raise ValueError(f"extent{format_index(index)} = {ext[index]!r}: expected > 0 (metres)")
+            raise ValueError(f"extent{format_index(index)} = {float(ext[index])!r}: expected > 0 (metres)")
         try:
             np.broadcast_to(ext, (*batch_shape, 2))
         except ValueError as exc:
@@ -267,17 +297,33 @@ def fit(
         else:  # unwrap across the gaps left by missing yaw
             theta = np.zeros(n_samples)
             theta[known] = np.unwrap(yaw[known])
-        sol = _weighted_lstsq(design[known], np.stack([np.sin(theta), np.cos(theta)], axis=1)[known], wb[known])
-        params = _normalise_gauge(np.concatenate([sol[:, 0], sol[:, 1]]), design)
-        linear_mean[b, 2], linear_mean[b, 3] = params[: degree + 1], params[degree + 1 :]
-        heading_linear[b] = _heading_cost(params, design, theta, wb)
+        if np.count_nonzero(wb) < degree + 1:
+            raise ValueError(
+                f"poses: series {format_index(np.unravel_index(b, batch_shape))} has a known yaw at only "
+                f"{np.count_nonzero(wb)} weighted samples; degree {degree} needs {degree + 1} (or none at all)"
+            )
+        # Work in an orthonormal basis of the samples (Q of the power basis): well conditioned at any
+        # degree; the power coefficients are recovered with R at the end.
+        q, r = np.linalg.qr(design[known])
+        th, wk = theta[known], wb[known]
+        sol = _weighted_lstsq(q, np.stack([np.sin(th), np.cos(th)], axis=1), wk)
+        params = _normalise_gauge(np.concatenate([sol[:, 0], sol[:, 1]]), q)
+        heading_linear[b] = _heading_cost(params, q, th, wk)
+        linear_mean[b, 2] = np.linalg.solve(r, params[: degree + 1])
+        linear_mean[b, 3] = np.linalg.solve(r, params[degree + 1 :])
         if refine:
-            params, cost, steps = _refine_heading(params, design, theta, wb, max_iterations)
+            params, cost, steps = _refine_heading(params, q, th, wk, max_iterations)
+            other, other_cost, other_steps = _refine_heading(
+                _cross_product_start(q, th, wk), q, th, wk, max_iterations
+            )
+            if other_cost < cost:
+                params, cost, steps = other, other_cost, other_steps
             heading_refined[b] = cost
             iterations[b] = steps
         else:
             heading_refined[b] = heading_linear[b]
-        mean[b, 2], mean[b, 3] = params[: degree + 1], params[degree + 1 :]
+        mean[b, 2] = np.linalg.solve(r, params[: degree + 1])
+        mean[b, 3] = np.linalg.solve(r, params[degree + 1 :])
 
     log_scale = None
     if scales is not None:
@@ -286,7 +332,7 @@ def fit(
             raise ValueError(f"scales: expected shape {(*batch_shape, n_samples, 'C')} with C in (2, 4), got {sc.shape}")
         if (sc <= 0).any():
             index = first_true_index(sc <= 0)
-            raise ValueError(f"scales{format_index(index)} = {sc[index]!r}: expected > 0")
+            raise ValueError(f"scales{format_index(index)} = {float(sc[index])!r}: expected > 0")
         if not 0 <= scale_degree <= basis.MAX_DEGREE or n_samples < scale_degree + 1:
             raise ValueError(f"scale_degree = {scale_degree}: expected 0..{min(basis.MAX_DEGREE, n_samples - 1)}")
         n_comp = sc.shape[-1]

@@ -65,7 +65,7 @@ class PolyTrajectory:
         log_scale: ArrayLike | None = None,
         scale_frame: ArrayLike | None = None,
     ) -> None:
-        mean_arr = as_float_array("mean", mean, min_ndim=2, trailing=(4, None))
+        mean_arr = as_float_array("mean", mean, min_ndim=2, trailing=(4, None), copy=True)
         degree = mean_arr.shape[-1] - 1
         if not 0 <= degree <= basis.MAX_DEGREE:
             raise ValueError(
@@ -77,7 +77,7 @@ class PolyTrajectory:
         self._horizon = as_positive_float("horizon", horizon)
         self._log_scale: NDArrayFloat | None = None
         if log_scale is not None:
-            ls = as_float_array("log_scale", log_scale, min_ndim=2)
+            ls = as_float_array("log_scale", log_scale, min_ndim=2, copy=True)
             if ls.shape[:-2] != batch_shape or ls.shape[-2] not in (2, 4):
                 raise ValueError(
                     f"log_scale: expected shape {(*batch_shape, 'C', 'k + 1')} with C in (2, 4), "
@@ -90,7 +90,7 @@ class PolyTrajectory:
             self._log_scale = ls
         frame = as_float_array("scale_frame", 0.0 if scale_frame is None else scale_frame)
         try:
-            frame = np.ascontiguousarray(np.broadcast_to(frame, batch_shape), dtype=np.float64)
+            frame = np.array(np.broadcast_to(frame, batch_shape), dtype=np.float64, copy=True)
         except ValueError as exc:
             raise ValueError(
                 f"scale_frame: expected shape {batch_shape} (or broadcastable), got {frame.shape}"
@@ -171,7 +171,7 @@ class PolyTrajectory:
         bad = (times < -TIME_SLACK) | (times > self._horizon + TIME_SLACK)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"{name}[{i}] = {times[i]!r} s: expected 0 <= t <= horizon = {self._horizon} s")
+            raise ValueError(f"{name}[{i}] = {float(times[i])!r} s: expected 0 <= t <= horizon = {self._horizon} s")
         return np.clip(times, 0.0, self._horizon) / self._horizon
 
     # -- evaluation -------------------------------------------------------------------------------------
@@ -189,11 +189,10 @@ class PolyTrajectory:
         coeffs = basis.derivative(self._mean, derivative, self._horizon) if derivative else self._mean
         return np.einsum("...cj,nj->...nc", coeffs, basis.vandermonde(tau, self.degree))
 
-    def _heading_pair(self, t: ArrayLike, *, caller: str | None) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayFloat]:
-        """``(s, c, |(s, c)|)`` at t, each ``(..., n)``; raises when ``caller`` is given and a norm is tiny."""
-        vals = self.values(t)
-        s, c = vals[..., 2], vals[..., 3]
-        norm = np.hypot(s, c)
+    @staticmethod
+    def _heading_norm(vals: NDArrayFloat, t: ArrayLike, caller: str | None) -> NDArrayFloat:
+        """``(..., n)`` norm of ``(s, c)`` from ``values`` output; raises when ``caller`` is given and one is tiny."""
+        norm = np.hypot(vals[..., 2], vals[..., 3])
         if caller is not None:
             tiny = norm < HEADING_NORM_MIN
             if tiny.any():
@@ -201,10 +200,10 @@ class PolyTrajectory:
                 times = np.atleast_1d(np.asarray(t, dtype=np.float64))
                 raise ValueError(
                     f"{caller}: heading undefined at batch index {format_index(index[:-1])}, "
-                    f"t[{index[-1]}] = {times[index[-1]]!r} s: |(s, c)| = {norm[index]:.3g} "
+                    f"t[{index[-1]}] = {float(times[index[-1]])!r} s: |(s, c)| = {norm[index]:.3g} "
                     f"< {HEADING_NORM_MIN:g}"
                 )
-        return s, c, norm
+        return norm
 
     def pose(self, t: ArrayLike) -> NDArrayFloat:
         """``(..., n, 3)`` [x, y, theta]: metres, radians in (-pi, pi] CCW from +x.
@@ -213,7 +212,7 @@ class PolyTrajectory:
             ValueError: where ``|(s, c)| < 1e-9`` at a requested time (the heading is undefined).
         """
         vals = self.values(t)
-        self._heading_pair(t, caller="pose")
+        self._heading_norm(vals, t, "pose")
         theta = np.arctan2(vals[..., 2], vals[..., 3])
         return np.stack([vals[..., 0], vals[..., 1], theta], axis=-1)
 
@@ -267,7 +266,9 @@ class PolyTrajectory:
         """Unit direction of motion ``(..., n, 2)`` and velocity; at rest the heading direction instead."""
         v = self.velocity(t)
         speed = np.hypot(v[..., 0], v[..., 1])
-        s, c, norm = self._heading_pair(t, caller=None)
+        vals = self.values(t)
+        s, c = vals[..., 2], vals[..., 3]
+        norm = self._heading_norm(vals, t, None)
         with np.errstate(divide="ignore", invalid="ignore"):
             moving = np.stack([v[..., 0] / speed, v[..., 1] / speed], axis=-1)
             heading = np.stack([c / norm, s / norm], axis=-1)
@@ -297,7 +298,9 @@ class PolyTrajectory:
     def lateral_speed(self, t: ArrayLike) -> NDArrayFloat:
         """``(..., n)`` ``|v x h|`` in m/s with ``h = (cos theta, sin theta)``: sideslip speed; NaN where the heading is undefined."""
         v = self.velocity(t)
-        s, c, norm = self._heading_pair(t, caller=None)
+        vals = self.values(t)
+        s, c = vals[..., 2], vals[..., 3]
+        norm = self._heading_norm(vals, t, None)
         with np.errstate(divide="ignore", invalid="ignore"):
             out = np.abs(v[..., 0] * s - v[..., 1] * c) / norm
         return np.where(norm < HEADING_NORM_MIN, np.nan, out)
@@ -330,10 +333,10 @@ class PolyTrajectory:
         ext = as_float_array("extent", extent, trailing=(2,))
         if (ext <= 0).any():
             index = first_true_index(ext <= 0)
-            raise ValueError(f"extent{format_index(index)} = {ext[index]!r}: expected > 0 (metres)")
+            raise ValueError(f"extent{format_index(index)} = {float(ext[index])!r}: expected > 0 (metres)")
         vals = self.values(t)
-        s, c, norm = self._heading_pair(t, caller="corners")
-        cos, sin = c / norm, s / norm
+        norm = self._heading_norm(vals, t, "corners")
+        cos, sin = vals[..., 3] / norm, vals[..., 2] / norm
         try:
             half = np.broadcast_to(ext, (*self.batch_shape, 2)) / 2.0
         except ValueError as exc:
