@@ -109,6 +109,6 @@ def as_scalar(name: str, value: object) -> float:
 
 def readonly(array: NDArrayFloat) -> NDArrayFloat:
     """A read-only view: value objects hand these out so callers cannot bypass validation."""
-    view = array.view()
+    view: NDArrayFloat = array.view()
     view.flags.writeable = False
     return view
