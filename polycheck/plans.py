@@ -1,0 +1,278 @@
+"""``EgoPlans``: a batch of candidate ego trajectories (waypoints or polynomials) with the ego's box.
+
+Poses are those of the plan's *reference point* (e.g. the rear axle); the box centre lies ``ref_offset``
+metres ahead of it along the heading. Waypoint plans are linear between waypoints (position linear,
+heading linear along the shortest arc); polynomial plans are :class:`~polycheck.trajectory.PolyTrajectory`
+rows, each with its own horizon. Plan times are on the *plan's* clock; ``check(plan_time_offset=...)``
+maps them onto the prediction's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import numpy as np
+
+from polycheck import basis
+from polycheck._typing import ArrayLike, NDArrayFloat, NDArrayInt
+from polycheck._validation import as_float_array, first_true_index, format_index, readonly
+
+POLY, WAYPOINTS = 0, 1
+
+
+def _per_plan(name: str, value: ArrayLike, n_plans: int, trailing: tuple[int, ...] = ()) -> NDArrayFloat:
+    arr = as_float_array(name, value)
+    try:
+        return np.array(np.broadcast_to(arr, (n_plans, *trailing)), dtype=np.float64)
+    except ValueError as exc:
+        raise ValueError(f"{name}: expected shape {trailing or '()'} or {(n_plans, *trailing)}, got {arr.shape}") from exc
+
+
+class EgoPlans:
+    """Candidate ego plans. Build with :meth:`from_waypoints`, :meth:`from_polynomials` or :meth:`concat`.
+
+    Attributes (read-only):
+        kind: ``(P,)`` 0 = polynomial, 1 = waypoints.
+        extent: ``(P, 2)`` [length, width] m of the ego box.
+        ref_offset: ``(P,)`` m from the reference point forward to the box centre.
+        start_time, end_time: ``(P,)`` s on the plan clock.
+    """
+
+    def __init__(self) -> None:  # use the constructors below
+        self._kind = np.zeros(0, dtype=np.int64)
+        self._extent = np.zeros((0, 2))
+        self._ref_offset = np.zeros(0)
+        self._mean = np.zeros((0, 4, 1))
+        self._poly_horizon = np.zeros(0)
+        self._wp_times = np.zeros((0, 0))
+        self._wp_poses = np.zeros((0, 0, 3))
+        self._wp_count = np.zeros(0, dtype=np.int64)
+        self._start = np.zeros(0)
+        self._end = np.zeros(0)
+
+    @staticmethod
+    def _common(extent: ArrayLike, ref_offset: ArrayLike, n_plans: int) -> tuple[NDArrayFloat, NDArrayFloat]:
+        ext = _per_plan("extent", extent, n_plans, (2,))
+        bad = ~(ext > 0)
+        if bad.any():
+            index = first_true_index(bad)
+            raise ValueError(f"extent{format_index(index)} = {float(ext[index])!r}: expected > 0 (metres)")
+        return ext, _per_plan("ref_offset", ref_offset, n_plans)
+
+    @classmethod
+    def from_waypoints(
+        cls,
+        times: ArrayLike,
+        poses: ArrayLike,
+        extent: ArrayLike,
+        ref_offset: ArrayLike = 0.0,
+        end_time: ArrayLike | None = None,
+    ) -> EgoPlans:
+        """Waypoint plans.
+
+        Args:
+            times: ``(K,)`` or ``(P, K)`` seconds on the plan clock, strictly increasing (up to each plan's
+                end).
+            poses: ``(P, K, 3)`` [x, y, yaw] of the reference point; metres, radians.
+            extent: ``(2,)`` or ``(P, 2)`` [length, width] m.
+            ref_offset: scalar or ``(P,)`` m.
+            end_time: optional ``(P,)`` s: plans shorter than K end there; waypoints after it may be NaN
+                (padding). Without it, trailing all-NaN waypoints mark the end.
+        """
+        pose_arr = as_float_array("poses", poses, finite=True, allow_nan=True)
+        if pose_arr.ndim != 3 or pose_arr.shape[-1] != 3:
+            raise ValueError(f"poses: expected shape (P, K, 3), got {pose_arr.shape}")
+        n_plans, n_points = pose_arr.shape[:2]
+        if n_points == 0:
+            raise ValueError("poses: expected at least one waypoint per plan (K >= 1), got K = 0")
+        t = as_float_array("times", times, finite=True, allow_nan=True)
+        if t.ndim == 1:
+            t = np.broadcast_to(t, (n_plans, t.shape[0]))
+        if t.shape != (n_plans, n_points):
+            raise ValueError(f"times: expected shape ({n_points},) or ({n_plans}, {n_points}), got {t.shape}")
+        nan_rows = np.isnan(pose_arr).any(axis=-1)
+        if end_time is None:
+            count = np.where(nan_rows.any(axis=1), nan_rows.argmax(axis=1), n_points).astype(np.int64)
+        else:
+            ends = _per_plan("end_time", end_time, n_plans)
+            count = np.zeros(n_plans, dtype=np.int64)
+            for p in range(n_plans):
+                valid = np.isfinite(t[p]) & (t[p] <= ends[p] + 1e-9)
+                count[p] = int(np.argmin(valid)) if not valid.all() else n_points
+        ext, offset = cls._common(extent, ref_offset, n_plans)
+        wp_times = np.zeros((n_plans, n_points))
+        wp_poses = np.zeros((n_plans, n_points, 3))
+        start = np.zeros(n_plans)
+        end = np.zeros(n_plans)
+        for p in range(n_plans):
+            k = int(count[p])
+            if k == 0:
+                raise ValueError(f"poses[{p}]: plan {p} has no waypoint (K >= 1 needed before its end)")
+            tp, pp = t[p, :k], pose_arr[p, :k]
+            if not np.isfinite(tp).all():
+                i = int(np.flatnonzero(~np.isfinite(tp))[0])
+                raise ValueError(f"times[{p}, {i}] = {float(tp[i])!r}: expected a finite time")
+            if not np.isfinite(pp).all():
+                i = first_true_index(~np.isfinite(pp))
+                raise ValueError(f"poses[{p}, {i[0]}, {i[1]}] = {float(pp[i])!r}: expected a finite number "
+                                 "(NaN only as padding after the plan's end)")
+            if end_time is None and np.isfinite(pose_arr[p, k:]).any():
+                i = k + int(np.flatnonzero(np.isfinite(pose_arr[p, k:]).any(axis=1))[0])
+                raise ValueError(f"poses[{p}, {i}]: a finite waypoint after NaN padding (pass end_time=)")
+            steps = np.diff(tp)
+            if (steps <= 0).any():
+                i = int(np.flatnonzero(steps <= 0)[0]) + 1
+                raise ValueError(f"times[{p}, {i}] = {float(tp[i])!r} s: expected strictly increasing times")
+            wp_times[p, :k] = tp
+            wp_times[p, k:] = tp[-1]
+            wp_poses[p, :k] = pp
+            wp_poses[p, :k, 2] = np.unwrap(pp[:, 2])
+            wp_poses[p, k:] = wp_poses[p, k - 1]
+            start[p] = tp[0]
+            end[p] = tp[-1]
+            if end_time is not None:
+                end[p] = min(float(ends[p]), tp[-1])
+                if end[p] < tp[0]:
+                    raise ValueError(f"end_time[{p}] = {float(ends[p])!r} s: before the plan's first waypoint")
+        self = cls()
+        self._kind = np.full(n_plans, WAYPOINTS, dtype=np.int64)
+        self._extent, self._ref_offset = ext, offset
+        self._mean = np.zeros((n_plans, 4, 1))
+        self._mean[:, 3, 0] = 1.0
+        self._poly_horizon = np.ones(n_plans)
+        self._wp_times, self._wp_poses, self._wp_count = wp_times, wp_poses, count
+        self._start, self._end = start, end
+        return self
+
+    @classmethod
+    def from_polynomials(
+        cls, mean: ArrayLike, horizon: ArrayLike, extent: ArrayLike, ref_offset: ArrayLike = 0.0
+    ) -> EgoPlans:
+        """Polynomial plans: ``mean (P, 4, d + 1)`` over ``tau = t / horizon`` of the reference point.
+
+        Args:
+            mean: ``(P, 4, d + 1)`` [c_x, c_y, s, c] coefficients, degree 0..8.
+            horizon: scalar or ``(P,)`` seconds (> 0); plan p covers ``[0, horizon[p]]`` on the plan clock.
+            extent, ref_offset: as in :meth:`from_waypoints`.
+        """
+        mean_arr = as_float_array("mean", mean, trailing=(4, None), copy=True)
+        if mean_arr.ndim != 3 or not 1 <= mean_arr.shape[-1] <= basis.MAX_DEGREE + 1:
+            raise ValueError(f"mean: expected shape (P, 4, d + 1) with d in 0..8, got {mean_arr.shape}")
+        n_plans = mean_arr.shape[0]
+        T = _per_plan("horizon", horizon, n_plans)
+        if (T <= 0).any():
+            i = int(np.flatnonzero(T <= 0)[0])
+            raise ValueError(f"horizon[{i}] = {float(T[i])!r}: expected > 0 seconds")
+        ext, offset = cls._common(extent, ref_offset, n_plans)
+        self = cls()
+        self._kind = np.full(n_plans, POLY, dtype=np.int64)
+        self._extent, self._ref_offset = ext, offset
+        self._mean, self._poly_horizon = mean_arr, T
+        self._wp_times = np.zeros((n_plans, 1))
+        self._wp_poses = np.zeros((n_plans, 1, 3))
+        self._wp_count = np.zeros(n_plans, dtype=np.int64)
+        self._start, self._end = np.zeros(n_plans), T.copy()
+        return self
+
+    @classmethod
+    def concat(cls, *batches: EgoPlans) -> EgoPlans:
+        """Stack plan batches of any kinds; each polynomial plan keeps its own horizon."""
+        if not batches:
+            raise ValueError("concat: expected at least one EgoPlans")
+        for i, b in enumerate(batches):
+            if not isinstance(b, EgoPlans):
+                raise TypeError(f"concat: argument {i} is {type(b).__name__}, expected EgoPlans")
+        size = max(b._mean.shape[-1] for b in batches)
+        n_points = max(b._wp_times.shape[-1] for b in batches)
+        self = cls()
+        means, times, poses = [], [], []
+        for b in batches:
+            m = np.zeros((b.n_plans, 4, size))
+            m[:, :, : b._mean.shape[-1]] = b._mean
+            means.append(m)
+            k = b._wp_times.shape[-1]
+            t = np.zeros((b.n_plans, n_points))
+            ps = np.zeros((b.n_plans, n_points, 3))
+            t[:, :k], ps[:, :k] = b._wp_times, b._wp_poses
+            if k and n_points > k:
+                t[:, k:], ps[:, k:] = b._wp_times[:, -1:], b._wp_poses[:, -1:]
+            times.append(t)
+            poses.append(ps)
+        self._kind = np.concatenate([b._kind for b in batches])
+        self._extent = np.concatenate([b._extent for b in batches])
+        self._ref_offset = np.concatenate([b._ref_offset for b in batches])
+        self._mean = np.concatenate(means)
+        self._poly_horizon = np.concatenate([b._poly_horizon for b in batches])
+        self._wp_times, self._wp_poses = np.concatenate(times), np.concatenate(poses)
+        self._wp_count = np.concatenate([b._wp_count for b in batches])
+        self._start = np.concatenate([b._start for b in batches])
+        self._end = np.concatenate([b._end for b in batches])
+        return self
+
+    # -- attributes -------------------------------------------------------------------------------------
+    @property
+    def n_plans(self) -> int:
+        """P."""
+        return int(self._kind.shape[0])
+
+    def __len__(self) -> int:
+        return self.n_plans
+
+    def __repr__(self) -> str:
+        return f"EgoPlans(plans={self.n_plans}, waypoint_plans={int((self._kind == WAYPOINTS).sum())})"
+
+    @property
+    def kind(self) -> NDArrayInt:
+        """``(P,)`` 0 = polynomial, 1 = waypoints."""
+        view = self._kind.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def extent(self) -> NDArrayFloat:
+        """``(P, 2)`` [length, width] m."""
+        return readonly(self._extent)
+
+    @property
+    def ref_offset(self) -> NDArrayFloat:
+        """``(P,)`` m."""
+        return readonly(self._ref_offset)
+
+    @property
+    def start_time(self) -> NDArrayFloat:
+        """``(P,)`` s on the plan clock."""
+        return readonly(self._start)
+
+    @property
+    def end_time(self) -> NDArrayFloat:
+        """``(P,)`` s on the plan clock."""
+        return readonly(self._end)
+
+    def pose(self, plan: int, t: ArrayLike) -> NDArrayFloat:
+        """``(n, 3)`` [x, y, yaw] of the reference point of one plan at plan-clock times ``t``."""
+        if self._kind[plan] == POLY:
+            from polycheck.trajectory import PolyTrajectory
+
+            return PolyTrajectory(self._mean[plan], float(self._poly_horizon[plan])).pose(t)
+        from polycheck.predictions import WaypointTrajectory
+
+        k = int(self._wp_count[plan])
+        return WaypointTrajectory(self._wp_times[plan, :k], self._wp_poses[plan, :k]).pose(t)
+
+    def box_pose(self, plan: int, t: ArrayLike) -> NDArrayFloat:
+        """``(n, 3)`` [x, y, yaw] of the ego box centre (``ref_offset`` ahead of the reference point)."""
+        pose = self.pose(plan, t)
+        off = float(self._ref_offset[plan])
+        pose[:, 0] += off * np.cos(pose[:, 2])
+        pose[:, 1] += off * np.sin(pose[:, 2])
+        return pose
+
+    def select(self, index: Sequence[int] | NDArrayInt | slice) -> EgoPlans:
+        """A sub-batch of plans (numpy indexing on the plan axis)."""
+        idx = np.arange(self.n_plans)[index]
+        out = EgoPlans()
+        out._kind, out._extent, out._ref_offset = self._kind[idx], self._extent[idx], self._ref_offset[idx]
+        out._mean, out._poly_horizon = self._mean[idx], self._poly_horizon[idx]
+        out._wp_times, out._wp_poses, out._wp_count = self._wp_times[idx], self._wp_poses[idx], self._wp_count[idx]
+        out._start, out._end = self._start[idx], self._end[idx]
+        return out
+

@@ -1,0 +1,578 @@
+"""``Predictions``: every predicted actor, its modes (polynomial or waypoint), probabilities and shape.
+
+A prediction set has A actors × M modes ("slots"). A slot is either
+
+- *polynomial*: a :class:`~polycheck.trajectory.PolyTrajectory` row (mean ``(4, d + 1)`` over
+  ``tau = t / horizon``, optional log-scales), valid on ``[0, horizon]``; or
+- *waypoints*: times ``(K,)`` and poses ``(K, 3)`` [x, y, yaw], checked as linear segments (position linear,
+  heading linear along the shortest arc) exactly like waypoint ego plans, valid on ``[times[0],
+  times[-1]]``; optional per-waypoint Laplace scales ``(K, 2)`` (linear in between).
+
+A slot with probability 0 is padding: its numbers must be finite but it never takes part. Probabilities
+are not renormalised (an actor's sum may be below 1, never above 1 + 1e-6). Times are seconds from the
+prediction's reference time (t = 0, the last observed instant); positions metres; angles radians CCW
+from +x.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from polycheck import basis
+from polycheck._typing import ArrayLike, NDArrayFloat, NDArrayInt
+from polycheck._validation import as_float_array, as_positive_float, as_scalar, first_true_index, format_index, readonly
+from polycheck.shapes import Box, Shape, as_shape, extent_of
+
+POLY, WAYPOINTS = 0, 1
+PROBABILITY_SUM_SLACK = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class PolyMode:
+    """One polynomial mode for :meth:`Predictions.from_actors`.
+
+    Attributes:
+        mean: ``(4, d + 1)`` coefficients over tau for [c_x, c_y, s, c].
+        probability: in [0, 1]; 0 marks padding.
+        log_scale: optional ``(C, k + 1)``, C = 2 or 4.
+    """
+
+    mean: ArrayLike
+    probability: float
+    log_scale: ArrayLike | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class WaypointMode:
+    """One waypoint mode for :meth:`Predictions.from_actors`.
+
+    Attributes:
+        times: ``(K,)`` seconds, strictly increasing.
+        poses: ``(K, 3)`` [x, y, yaw].
+        probability: in [0, 1].
+        scales: optional ``(K, 2)`` Laplace scales of c_x, c_y along the scale frame (m).
+    """
+
+    times: ArrayLike
+    poses: ArrayLike
+    probability: float
+    scales: ArrayLike | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Actor:
+    """One actor for :meth:`Predictions.from_actors`: an id, a shape, its modes and scale frame (rad)."""
+
+    id: str
+    shape: Shape
+    modes: Sequence[PolyMode | WaypointMode]
+    scale_frame: float = 0.0
+
+
+def _check_probabilities(prob: NDArrayFloat, name: str = "prob") -> None:
+    bad = (prob < 0) | (prob > 1)
+    if bad.any():
+        index = first_true_index(bad)
+        raise ValueError(f"{name}{format_index(index)} = {float(prob[index])!r}: expected a probability in [0, 1]")
+    sums = prob.sum(axis=1)
+    over = sums > 1 + PROBABILITY_SUM_SLACK
+    if over.any():
+        a = int(np.flatnonzero(over)[0])
+        raise ValueError(f"{name}[{a}]: mode probabilities sum to {float(sums[a])!r} > 1 (+1e-6)")
+
+
+def _unwrap_waypoints(name: str, times: NDArrayFloat, poses: NDArrayFloat) -> NDArrayFloat:
+    """Check ``times (K,)`` increasing and return ``poses`` with yaw unwrapped (shortest arc per segment)."""
+    steps = np.diff(times)
+    if (steps <= 0).any():
+        i = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise ValueError(f"{name}: times[{i}] = {float(times[i])!r} s: expected strictly increasing times")
+    out = np.array(poses, dtype=np.float64, copy=True)
+    out[..., 2] = np.unwrap(out[..., 2], axis=-1)
+    return out
+
+
+class Predictions:
+    """Predicted actors: A actors × M modes, polynomial or waypoint slots, probabilities, shapes.
+
+    Args:
+        mean: ``(A, M, 4, d + 1)`` polynomial coefficients over ``tau = t / horizon`` for
+            [c_x, c_y, s, c] (lowest order first); degree 0..8.
+        prob: ``(A, M)`` mode probabilities in [0, 1] (0 = padding); per actor the sum is <= 1 + 1e-6.
+        extent: ``(A, 2)`` [length, width] m of each actor's box (> 0); ignored where ``shapes`` names a
+            shape.
+        horizon: T in seconds.
+        log_scale: optional ``(A, M, C, k + 1)`` log-scale coefficients (C = 2 or 4).
+        scale_frame: optional ``(A,)`` radians: the axes of the independent c_x, c_y scales (0 = world).
+        ids: optional A actor ids (strings); default "0", "1", ...
+        shapes: optional A entries, each a :mod:`polycheck.shapes` shape or None (= the box of ``extent``).
+
+    Raises:
+        ValueError / TypeError: shapes, NaN/inf, probabilities outside [0, 1] or summing above 1, M = 0,
+            non-positive extents; the message names the field and index.
+    """
+
+    def __init__(
+        self,
+        mean: ArrayLike,
+        prob: ArrayLike,
+        extent: ArrayLike,
+        horizon: float,
+        log_scale: ArrayLike | None = None,
+        scale_frame: ArrayLike | None = None,
+        ids: Sequence[Any] | None = None,
+        shapes: Sequence[Shape | None] | None = None,
+    ) -> None:
+        mean_arr = as_float_array("mean", mean, min_ndim=4, trailing=(4, None), copy=True)
+        if mean_arr.ndim != 4:
+            raise ValueError(f"mean: expected shape (A, M, 4, d + 1), got {mean_arr.shape}")
+        n_actors, n_modes = mean_arr.shape[:2]
+        T = as_positive_float("horizon", horizon)
+        size = mean_arr.shape[-1]
+        if not 1 <= size <= basis.MAX_DEGREE + 1:
+            raise ValueError(f"mean: degree must be in 0..{basis.MAX_DEGREE}, got shape {mean_arr.shape}")
+        ls = None
+        if log_scale is not None:
+            ls = as_float_array("log_scale", log_scale, copy=True)
+            if ls.ndim != 4 or ls.shape[:2] != (n_actors, n_modes) or ls.shape[2] not in (2, 4):
+                raise ValueError(
+                    f"log_scale: expected shape ({n_actors}, {n_modes}, C, k + 1) with C in (2, 4), got {ls.shape}"
+                )
+            if not 1 <= ls.shape[-1] <= basis.MAX_DEGREE + 1:
+                raise ValueError(f"log_scale: degree must be in 0..{basis.MAX_DEGREE}, got shape {ls.shape}")
+        self._init_common(prob, extent, scale_frame, ids, shapes, n_actors, n_modes)
+        self._kind = np.zeros((n_actors, n_modes), dtype=np.int64)
+        self._mean = mean_arr
+        self._poly_horizon = np.full((n_actors, n_modes), T)
+        self._log_scale = ls
+        self._has_scale = np.full((n_actors, n_modes), ls is not None)
+        self._wp_times = np.zeros((n_actors, n_modes, 0))
+        self._wp_poses = np.zeros((n_actors, n_modes, 0, 3))
+        self._wp_count = np.zeros((n_actors, n_modes), dtype=np.int64)
+        self._wp_scales: NDArrayFloat | None = None
+        self._start = np.zeros((n_actors, n_modes))
+        self._end = np.full((n_actors, n_modes), T)
+        self._horizon = T
+
+    def _init_common(
+        self,
+        prob: ArrayLike,
+        extent: ArrayLike,
+        scale_frame: ArrayLike | None,
+        ids: Sequence[Any] | None,
+        shapes: Sequence[Shape | None] | None,
+        n_actors: int,
+        n_modes: int,
+    ) -> None:
+        if n_modes == 0:
+            raise ValueError("prob: expected at least one mode per actor (M >= 1), got M = 0")
+        prob_arr = as_float_array("prob", prob, shape=(n_actors, n_modes), copy=True)
+        _check_probabilities(prob_arr)
+        if shapes is not None and len(shapes) != n_actors:
+            raise ValueError(f"shapes: expected {n_actors} entries, got {len(shapes)}")
+        shape_list: list[Shape] = []
+        ext = as_float_array("extent", extent, shape=(n_actors, 2), copy=True)
+        for a in range(n_actors):
+            given = None if shapes is None else shapes[a]
+            if given is None:
+                if not (ext[a] > 0).all():
+                    j = int(np.flatnonzero(~(ext[a] > 0))[0])
+                    raise ValueError(f"extent[{a}, {j}] = {float(ext[a, j])!r}: expected > 0 (metres)")
+                shape_list.append(Box(float(ext[a, 0]), float(ext[a, 1])))
+            else:
+                shape_list.append(as_shape(f"shapes[{a}]", given))
+                ext[a] = extent_of(shape_list[-1])
+        frame = np.zeros(n_actors) if scale_frame is None else as_float_array("scale_frame", scale_frame, copy=True)
+        if frame.shape != (n_actors,):
+            try:
+                frame = np.array(np.broadcast_to(frame, (n_actors,)), dtype=np.float64)
+            except ValueError as exc:
+                raise ValueError(f"scale_frame: expected shape ({n_actors},), got {frame.shape}") from exc
+        id_list = [str(i) for i in range(n_actors)] if ids is None else [str(i) for i in ids]
+        if len(id_list) != n_actors:
+            raise ValueError(f"ids: expected {n_actors} entries, got {len(id_list)}")
+        if len(set(id_list)) != len(id_list):
+            raise ValueError("ids: expected unique actor ids")
+        self._prob = prob_arr
+        self._extent = ext
+        self._shapes = tuple(shape_list)
+        self._scale_frame = frame
+        self._ids = tuple(id_list)
+
+    # -- alternative constructors ----------------------------------------------------------------------
+    @classmethod
+    def from_waypoints(
+        cls,
+        times: ArrayLike,
+        poses: ArrayLike,
+        prob: ArrayLike,
+        extent: ArrayLike,
+        scales: ArrayLike | None = None,
+        scale_frame: ArrayLike | None = None,
+        ids: Sequence[Any] | None = None,
+        shapes: Sequence[Shape | None] | None = None,
+    ) -> Predictions:
+        """Waypoint actors, checked as linear segments (no refitting, no approximation).
+
+        Args:
+            times: ``(K,)`` seconds, strictly increasing (shared by every slot).
+            poses: ``(A, M, K, 3)`` [x, y, yaw]; metres, radians.
+            prob: ``(A, M)``; extent: ``(A, 2)``; scale_frame, ids, shapes: as in the constructor.
+            scales: optional ``(A, M, K, 2)`` Laplace scales b > 0 of c_x, c_y along the scale frame (m),
+                linear between waypoints.
+        """
+        t = as_float_array("times", times)
+        if t.ndim != 1 or t.shape[0] == 0:
+            raise ValueError(f"times: expected shape (K,) with K >= 1, got {t.shape}")
+        pose_arr = as_float_array("poses", poses, trailing=(t.shape[0], 3))
+        if pose_arr.ndim != 4:
+            raise ValueError(f"poses: expected shape (A, M, {t.shape[0]}, 3), got {pose_arr.shape}")
+        n_actors, n_modes = pose_arr.shape[:2]
+        self = cls.__new__(cls)
+        self._init_common(prob, extent, scale_frame, ids, shapes, n_actors, n_modes)
+        unwrapped = _unwrap_waypoints("times", t, pose_arr)
+        sc = None
+        if scales is not None:
+            sc = as_float_array("scales", scales, shape=(n_actors, n_modes, t.shape[0], 2), copy=True)
+            if (sc <= 0).any():
+                index = first_true_index(sc <= 0)
+                raise ValueError(f"scales{format_index(index)} = {float(sc[index])!r}: expected > 0 (metres)")
+        self._kind = np.full((n_actors, n_modes), WAYPOINTS, dtype=np.int64)
+        self._mean = np.zeros((n_actors, n_modes, 4, 1))
+        self._mean[..., 3, 0] = 1.0
+        self._poly_horizon = np.ones((n_actors, n_modes))
+        self._log_scale = None
+        self._has_scale = np.full((n_actors, n_modes), sc is not None)
+        self._wp_times = np.ascontiguousarray(np.broadcast_to(t, (n_actors, n_modes, t.shape[0])))
+        self._wp_poses = unwrapped
+        self._wp_count = np.full((n_actors, n_modes), t.shape[0], dtype=np.int64)
+        self._wp_scales = sc
+        self._start = np.full((n_actors, n_modes), float(t[0]))
+        self._end = np.full((n_actors, n_modes), float(t[-1]))
+        self._horizon = float(t[-1])
+        return self
+
+    @classmethod
+    def from_actors(cls, actors: Sequence[Actor], horizon: float | None = None) -> Predictions:
+        """Ragged input: actors with different numbers of modes, degrees and kinds.
+
+        Means are padded to the largest degree with zero high-order coefficients (exact), log-scales to the
+        largest scale degree (exact), modes with ``probability = 0`` slots, waypoint modes to the longest
+        waypoint list (the extra entries are never read). Where modes give log-scales for C = 2 and C = 4
+        components, only the position components (c_x, c_y) are kept: they are all the kernel reads.
+
+        Args:
+            actors: the actors (:class:`Actor`).
+            horizon: T in seconds for the polynomial modes (required if any).
+        """
+        n_actors = len(actors)
+        for a, actor in enumerate(actors):
+            if not isinstance(actor, Actor):
+                raise TypeError(f"actors[{a}]: expected polycheck.predictions.Actor, got {type(actor).__name__}")
+            if len(actor.modes) == 0:
+                raise ValueError(f"actors[{a}].modes: expected at least one mode")
+        n_modes = max((len(actor.modes) for actor in actors), default=1)
+        poly_modes = [(a, m, mode) for a, actor in enumerate(actors) for m, mode in enumerate(actor.modes)
+                      if isinstance(mode, PolyMode)]
+        wp_modes = [(a, m, mode) for a, actor in enumerate(actors) for m, mode in enumerate(actor.modes)
+                    if isinstance(mode, WaypointMode)]
+        for a, actor in enumerate(actors):
+            for m, mode in enumerate(actor.modes):
+                if not isinstance(mode, (PolyMode, WaypointMode)):
+                    raise TypeError(f"actors[{a}].modes[{m}]: expected PolyMode or WaypointMode")
+        T = None
+        if poly_modes:
+            if horizon is None:
+                raise ValueError("horizon: required when any mode is polynomial")
+            T = as_positive_float("horizon", horizon)
+        means, log_scales = {}, {}
+        size, ls_size, ls_components = 1, 1, set()
+        for a, m, mode in poly_modes:
+            arr = as_float_array(f"actors[{a}].modes[{m}].mean", mode.mean, trailing=(4, None))
+            if arr.ndim != 2 or not 1 <= arr.shape[1] <= basis.MAX_DEGREE + 1:
+                raise ValueError(f"actors[{a}].modes[{m}].mean: expected shape (4, d + 1), d in 0..8, got {arr.shape}")
+            means[(a, m)] = arr
+            size = max(size, arr.shape[1])
+            if mode.log_scale is not None:
+                ls = as_float_array(f"actors[{a}].modes[{m}].log_scale", mode.log_scale)
+                if ls.ndim != 2 or ls.shape[0] not in (2, 4) or not 1 <= ls.shape[1] <= basis.MAX_DEGREE + 1:
+                    raise ValueError(f"actors[{a}].modes[{m}].log_scale: expected shape (C, k + 1), C in (2, 4), got {ls.shape}")
+                log_scales[(a, m)] = ls
+                ls_size = max(ls_size, ls.shape[1])
+                ls_components.add(ls.shape[0])
+        wp = {}
+        n_points = 0
+        for a, m, mode in wp_modes:
+            name = f"actors[{a}].modes[{m}]"
+            t = as_float_array(f"{name}.times", mode.times)
+            if t.ndim != 1 or t.shape[0] == 0:
+                raise ValueError(f"{name}.times: expected shape (K,) with K >= 1, got {t.shape}")
+            poses = as_float_array(f"{name}.poses", mode.poses, shape=(t.shape[0], 3))
+            unwrapped = _unwrap_waypoints(name, t, poses)
+            sc = None
+            if mode.scales is not None:
+                sc = as_float_array(f"{name}.scales", mode.scales, shape=(t.shape[0], 2))
+                if (sc <= 0).any():
+                    i = first_true_index(sc <= 0)
+                    raise ValueError(f"{name}.scales{format_index(i)} = {float(sc[i])!r}: expected > 0")
+            wp[(a, m)] = (t, unwrapped, sc)
+            n_points = max(n_points, t.shape[0])
+
+        prob = np.zeros((n_actors, n_modes))
+        for a, actor in enumerate(actors):
+            for m, mode in enumerate(actor.modes):
+                prob[a, m] = as_scalar(f"actors[{a}].modes[{m}].probability", mode.probability)
+        self = cls.__new__(cls)
+        self._init_common(
+            prob,
+            np.ones((n_actors, 2)),
+            [as_scalar(f"actors[{a}].scale_frame", actor.scale_frame) for a, actor in enumerate(actors)],
+            [actor.id for actor in actors],
+            [actor.shape for actor in actors],
+            n_actors,
+            n_modes,
+        )
+        components = 4 if ls_components == {4} else 2
+        self._kind = np.full((n_actors, n_modes), POLY, dtype=np.int64)
+        self._mean = np.zeros((n_actors, n_modes, 4, size))
+        self._mean[..., 3, 0] = 1.0  # padding slots: a valid heading
+        self._poly_horizon = np.full((n_actors, n_modes), 1.0 if T is None else T)
+        self._log_scale = np.zeros((n_actors, n_modes, components, ls_size)) if log_scales else None
+        self._has_scale = np.zeros((n_actors, n_modes), dtype=bool)
+        self._wp_times = np.zeros((n_actors, n_modes, n_points))
+        self._wp_poses = np.zeros((n_actors, n_modes, n_points, 3))
+        self._wp_count = np.zeros((n_actors, n_modes), dtype=np.int64)
+        self._wp_scales = np.ones((n_actors, n_modes, n_points, 2)) if any(v[2] is not None for v in wp.values()) else None
+        self._start = np.zeros((n_actors, n_modes))
+        self._end = np.full((n_actors, n_modes), 0.0 if T is None else T)
+        for (a, m), arr in means.items():
+            self._mean[a, m] = 0.0
+            self._mean[a, m, :, : arr.shape[1]] = arr
+        for (a, m), ls in log_scales.items():
+            assert self._log_scale is not None
+            self._log_scale[a, m, :, : ls.shape[1]] = ls[:components]
+            self._has_scale[a, m] = True
+        for (a, m), (t, poses, sc) in wp.items():
+            k = t.shape[0]
+            self._kind[a, m] = WAYPOINTS
+            self._wp_times[a, m, :k] = t
+            self._wp_times[a, m, k:] = t[-1]
+            self._wp_poses[a, m, :k] = poses
+            self._wp_poses[a, m, k:] = poses[-1]
+            self._wp_count[a, m] = k
+            self._start[a, m] = t[0]
+            self._end[a, m] = t[-1]
+            if sc is not None:
+                assert self._wp_scales is not None
+                self._wp_scales[a, m, :k] = sc
+                self._wp_scales[a, m, k:] = sc[-1]
+                self._has_scale[a, m] = True
+        ends = [T] if T is not None else []
+        ends += [float(v[0][-1]) for v in wp.values()]
+        self._horizon = max(ends) if ends else (T or 1.0)
+        return self
+
+    @classmethod
+    def concat(cls, *sets: Predictions) -> Predictions:
+        """Stack the actors of several prediction sets (any kinds); modes, degrees and waypoint lists are
+        padded exactly as in :meth:`from_actors`. Actor ids must stay unique."""
+        if not sets:
+            raise ValueError("concat: expected at least one Predictions")
+        for i, p in enumerate(sets):
+            if not isinstance(p, Predictions):
+                raise TypeError(f"concat: argument {i} is {type(p).__name__}, expected Predictions")
+        n_modes = max(p.n_modes for p in sets)
+        size = max(p._mean.shape[-1] for p in sets)
+        n_points = max(p._wp_times.shape[-1] for p in sets)
+        scaled = [p for p in sets if p._log_scale is not None]
+        ls_size = max((p._log_scale.shape[-1] for p in scaled if p._log_scale is not None), default=1)
+        components = 4 if scaled and all(p._log_scale is not None and p._log_scale.shape[2] == 4 for p in scaled) else 2
+        any_wp_scales = any(p._wp_scales is not None for p in sets)
+
+        def pad(arr: NDArrayFloat, shape: tuple[int, ...], fill: float = 0.0) -> NDArrayFloat:
+            out = np.full(shape, fill)
+            out[tuple(slice(0, n) for n in arr.shape)] = arr
+            return out
+
+        parts: dict[str, list[Any]] = {k: [] for k in (
+            "kind", "mean", "ph", "ls", "has", "wt", "wp", "wc", "ws", "start", "end", "prob")}
+        for p in sets:
+            a = p.n_actors
+            mean = pad(p._mean, (a, n_modes, 4, size))
+            mean[:, p.n_modes:, 3, 0] = 1.0
+            parts["mean"].append(mean)
+            parts["kind"].append(pad(p._kind.astype(np.float64), (a, n_modes)).astype(np.int64))
+            parts["ph"].append(pad(p._poly_horizon, (a, n_modes), 1.0))
+            if p._log_scale is not None:
+                parts["ls"].append(pad(p._log_scale[:, :, :components], (a, n_modes, components, ls_size)))
+            else:
+                parts["ls"].append(np.zeros((a, n_modes, components, ls_size)))
+            parts["has"].append(pad(p._has_scale.astype(np.float64), (a, n_modes)).astype(bool))
+            wt = pad(p._wp_times, (a, n_modes, n_points))
+            wp_ = pad(p._wp_poses, (a, n_modes, n_points, 3))
+            k = p._wp_times.shape[-1]
+            if k and n_points > k:  # repeat the last waypoint into the padding (never read)
+                wt[:, :, k:] = p._wp_times[:, :, -1:]
+                wp_[:, :, k:] = p._wp_poses[:, :, -1:]
+            parts["wt"].append(wt)
+            parts["wp"].append(wp_)
+            parts["wc"].append(pad(p._wp_count.astype(np.float64), (a, n_modes)).astype(np.int64))
+            ws = np.ones((a, n_modes, n_points, 2))
+            if p._wp_scales is not None:
+                ws[:, : p.n_modes, :k] = p._wp_scales
+            parts["ws"].append(ws)
+            parts["start"].append(pad(p._start, (a, n_modes)))
+            parts["end"].append(pad(p._end, (a, n_modes)))
+            parts["prob"].append(pad(p._prob, (a, n_modes)))
+        self = cls.__new__(cls)
+        self._init_common(
+            np.concatenate(parts["prob"]),
+            np.concatenate([p._extent for p in sets]),
+            np.concatenate([p._scale_frame for p in sets]),
+            [i for p in sets for i in p._ids],
+            [s for p in sets for s in p._shapes],
+            sum(p.n_actors for p in sets),
+            n_modes,
+        )
+        self._kind = np.concatenate(parts["kind"])
+        self._mean = np.concatenate(parts["mean"])
+        self._poly_horizon = np.concatenate(parts["ph"])
+        self._log_scale = np.concatenate(parts["ls"]) if scaled else None
+        self._has_scale = np.concatenate(parts["has"])
+        self._wp_times = np.concatenate(parts["wt"])
+        self._wp_poses = np.concatenate(parts["wp"])
+        self._wp_count = np.concatenate(parts["wc"])
+        self._wp_scales = np.concatenate(parts["ws"]) if any_wp_scales else None
+        self._start = np.concatenate(parts["start"])
+        self._end = np.concatenate(parts["end"])
+        self._horizon = max(p._horizon for p in sets)
+        return self
+
+    # -- attributes -------------------------------------------------------------------------------------
+    @property
+    def n_actors(self) -> int:
+        """A."""
+        return int(self._prob.shape[0])
+
+    @property
+    def n_modes(self) -> int:
+        """M."""
+        return int(self._prob.shape[1])
+
+    def __len__(self) -> int:
+        return self.n_actors
+
+    def __repr__(self) -> str:
+        n_wp = int((self._kind == WAYPOINTS).sum())
+        return (f"Predictions(actors={self.n_actors}, modes={self.n_modes}, degree={self._mean.shape[-1] - 1}, "
+                f"waypoint_slots={n_wp}, horizon={self._horizon})")
+
+    @property
+    def horizon(self) -> float:
+        """Seconds: the latest instant any slot covers (the polynomial horizon T for polynomial sets)."""
+        return self._horizon
+
+    @property
+    def mean(self) -> NDArrayFloat:
+        """``(A, M, 4, d + 1)`` polynomial coefficients (waypoint slots: a constant placeholder)."""
+        return readonly(self._mean)
+
+    @property
+    def prob(self) -> NDArrayFloat:
+        """``(A, M)`` mode probabilities."""
+        return readonly(self._prob)
+
+    @property
+    def extent(self) -> NDArrayFloat:
+        """``(A, 2)`` [length, width] m (of the body-frame bounding box for non-box shapes)."""
+        return readonly(self._extent)
+
+    @property
+    def log_scale(self) -> NDArrayFloat | None:
+        """``(A, M, C, k + 1)`` or None."""
+        return None if self._log_scale is None else readonly(self._log_scale)
+
+    @property
+    def scale_frame(self) -> NDArrayFloat:
+        """``(A,)`` radians."""
+        return readonly(self._scale_frame)
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        """The A actor ids."""
+        return self._ids
+
+    @property
+    def shapes(self) -> tuple[Shape, ...]:
+        """The A body-frame shapes."""
+        return self._shapes
+
+    @property
+    def kind(self) -> NDArrayInt:
+        """``(A, M)`` 0 = polynomial slot, 1 = waypoint slot."""
+        view = self._kind.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def start_time(self) -> NDArrayFloat:
+        """``(A, M)`` first instant each slot covers (s)."""
+        return readonly(self._start)
+
+    @property
+    def end_time(self) -> NDArrayFloat:
+        """``(A, M)`` last instant each slot covers (s)."""
+        return readonly(self._end)
+
+    def trajectory(self, actor: int, mode: int) -> PolyTrajectoryLike:
+        """The slot's motion as an object with ``pose(t)`` ``(n, 3)`` (a PolyTrajectory or waypoints)."""
+        if self._kind[actor, mode] == POLY:
+            from polycheck.trajectory import PolyTrajectory
+
+            ls = None
+            if self._log_scale is not None and self._has_scale[actor, mode]:
+                ls = self._log_scale[actor, mode]
+            return PolyTrajectory(self._mean[actor, mode], float(self._poly_horizon[actor, mode]), ls,
+                                  self._scale_frame[actor])
+        k = int(self._wp_count[actor, mode])
+        return WaypointTrajectory(self._wp_times[actor, mode, :k], self._wp_poses[actor, mode, :k])
+
+    def pose(self, actor: int, mode: int, t: ArrayLike) -> NDArrayFloat:
+        """``(n, 3)`` [x, y, yaw] of one slot at times ``t`` (s) inside its validity interval."""
+        return self.trajectory(actor, mode).pose(t)
+
+    def participating(self, min_probability: float = 0.0) -> NDArrayFloat:
+        """``(A, M)`` bool: slots that take part (prob > 0 and prob >= ``min_probability``)."""
+        return np.asarray((self._prob > 0) & (self._prob >= min_probability))
+
+
+class WaypointTrajectory:
+    """Linear interpolation of waypoints: position linear, heading linear along the shortest arc.
+
+    Args:
+        times: ``(K,)`` seconds, strictly increasing.
+        poses: ``(K, 3)`` [x, y, yaw] with yaw unwrapped (consecutive differences in (-pi, pi]).
+    """
+
+    def __init__(self, times: ArrayLike, poses: ArrayLike) -> None:
+        self.times = as_float_array("times", times)
+        self.poses = as_float_array("poses", poses, shape=(self.times.shape[0], 3))
+
+    def pose(self, t: ArrayLike) -> NDArrayFloat:
+        """``(n, 3)`` [x, y, yaw] (yaw not wrapped); raises outside ``[times[0], times[-1]]``."""
+        tt = np.atleast_1d(as_float_array("t", t))
+        lo, hi = self.times[0], self.times[-1]
+        bad = (tt < lo - 1e-9) | (tt > hi + 1e-9)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"t[{i}] = {float(tt[i])!r} s: expected {lo} <= t <= {hi} s")
+        if self.times.shape[0] == 1:
+            return np.repeat(self.poses, tt.shape[0], axis=0)
+        return np.stack([np.interp(tt, self.times, self.poses[:, j]) for j in range(3)], axis=-1)
+
+
+PolyTrajectoryLike = Any
