@@ -105,12 +105,23 @@ def _cross_product_start(design: NDArrayFloat, theta: NDArrayFloat, w: NDArrayFl
     return _normalise_gauge(params, design)
 
 
+#: The refinement keeps |(s, c)| above this (with mean(s^2 + c^2) = 1 over the samples) on a grid twice as
+#: fine as the samples: a fit whose (s, c) passes through the origin would have an undefined heading there.
+HEADING_NORM_FLOOR = 1e-2
+
+
+def _min_norm(params: NDArrayFloat, dense: NDArrayFloat) -> float:
+    size = dense.shape[1]
+    return float(np.min(np.hypot(dense @ params[:size], dense @ params[size:])))
+
+
 def _refine_heading(
     params: NDArrayFloat,
     design: NDArrayFloat,
     theta: NDArrayFloat,
     w: NDArrayFloat,
     max_iterations: int,
+    dense: NDArrayFloat,
 ) -> tuple[NDArrayFloat, float, int]:
     """Damped Gauss–Newton (Levenberg–Marquardt) on ``r_t = sqrt(w_t) sin(delta theta_t / 2)``.
 
@@ -121,8 +132,12 @@ def _refine_heading(
     convergence in directions that do matter. So ``design`` must have orthonormal columns (the Q of a QR
     of the power basis: in the power basis itself the Jacobian's condition number reaches 1e11 at degree
     8), and each iteration takes one SVD of the Jacobian and tries truncated and damped steps, keeping the
-    best. A step is accepted only when it lowers the objective, so the result never exceeds the start.
+    best. A step is accepted only when it lowers the objective, so the result never exceeds the start,
+    and only when ``|(s, c)|`` stays above ``HEADING_NORM_FLOOR`` on the ``dense`` grid (``dense @ params``
+    gives s and c there; the floor is relaxed to half the start's minimum if the start is already below).
+    Without that, a stop-and-go window can pull (s, c) through the origin to fake a heading jump.
     """
+    floor = min(HEADING_NORM_FLOOR, 0.5 * _min_norm(params, dense))
     size = design.shape[1]
     root = np.sqrt(w)
     cost = _heading_cost(params, design, theta, w)
@@ -145,18 +160,24 @@ def _refine_heading(
         residual = np.concatenate([root * np.sin(half), [np.mean(norm2) - 1.0]])
         u, sigma, vt = np.linalg.svd(jac, full_matrices=False)
         projected = u.T @ residual
-        gains = [np.where(sigma > sigma[0] * k, 1.0 / np.where(sigma > 0, sigma, 1.0), 0.0) for k in truncations]
+        safe = np.where(sigma > 0, sigma, 1.0)
+        gains = [np.where(sigma > sigma[0] * k, 1.0 / safe, 0.0) for k in truncations]
         gains += [sigma / (sigma**2 + mu * sigma[0] ** 2) for mu in dampings]
-        best, best_cost = params, cost
-        for gain in gains:
-            trial = _normalise_gauge(params - vt.T @ (gain * projected), design)
-            trial_cost = _heading_cost(trial, design, theta, w)
-            if trial_cost < best_cost:
-                best, best_cost = trial, trial_cost
-        if best_cost >= cost:
+        # all trial steps at once: (G, 2D) parameters, their gauge, cost and smallest |(s, c)|
+        trials = params[None, :] - (np.array(gains) * projected[None, :]) @ vt
+        ts, tc = trials[:, :size] @ design.T, trials[:, size:] @ design.T
+        scale = np.sqrt(np.mean(ts**2 + tc**2, axis=1))[:, None]
+        trials, ts, tc = trials / scale, ts / scale, tc / scale
+        half_t = 0.5 * _wrap(np.arctan2(ts, tc) - theta[None, :])
+        costs = (np.sin(half_t) ** 2) @ w
+        norms = np.min(np.hypot(trials[:, :size] @ dense.T, trials[:, size:] @ dense.T), axis=1)
+        costs = np.where(norms >= floor, costs, np.inf)
+        pick = int(np.argmin(costs))
+        best_cost = float(costs[pick])
+        if not best_cost < cost:
             break
-        converged = cost - best_cost <= 1e-12 * cost and best_cost < 1e-20
-        params, cost = best, best_cost
+        converged = cost - best_cost <= 1e-10 * cost
+        params, cost = trials[pick], best_cost
         accepted += 1
         if converged:
             break
@@ -306,16 +327,19 @@ def fit(
         # degree; the power coefficients are recovered with R at the end.
         q, r = np.linalg.qr(design[known])
         th, wk = theta[known], wb[known]
+        fine = np.linspace(0.0, 1.0, 2 * n_samples + 1) * (t[-1] / T)
+        dense = np.linalg.solve(r.T, basis.vandermonde(fine, degree).T).T  # s, c on the fine grid
         sol = _weighted_lstsq(q, np.stack([np.sin(th), np.cos(th)], axis=1), wk)
         params = _normalise_gauge(np.concatenate([sol[:, 0], sol[:, 1]]), q)
         heading_linear[b] = _heading_cost(params, q, th, wk)
         linear_mean[b, 2] = np.linalg.solve(r, params[: degree + 1])
         linear_mean[b, 3] = np.linalg.solve(r, params[degree + 1 :])
         if refine:
-            params, cost, steps = _refine_heading(params, q, th, wk, max_iterations)
-            other, other_cost, other_steps = _refine_heading(
-                _cross_product_start(q, th, wk), q, th, wk, max_iterations
-            )
+            params, cost, steps = _refine_heading(params, q, th, wk, max_iterations, dense)
+            start = _cross_product_start(q, th, wk)
+            other, other_cost, other_steps = params, np.inf, 0
+            if _min_norm(start, dense) >= HEADING_NORM_FLOOR:
+                other, other_cost, other_steps = _refine_heading(start, q, th, wk, max_iterations, dense)
             if other_cost < cost:
                 params, cost, steps = other, other_cost, other_steps
             heading_refined[b] = cost

@@ -545,6 +545,23 @@ class Predictions:
         """``(n, 3)`` [x, y, yaw] of one slot at times ``t`` (s) inside its validity interval."""
         return self.trajectory(actor, mode).pose(t)
 
+    def select(self, actors: Sequence[int] | NDArrayInt) -> Predictions:
+        """A prediction set with only the given actors (indices into this one), in that order."""
+        idx = np.asarray(actors, dtype=np.int64).reshape(-1)
+        if idx.size and (idx.min() < -self.n_actors or idx.max() >= self.n_actors):
+            raise ValueError(f"actors: indices must be in [0, {self.n_actors}), got {idx.tolist()}")
+        out = Predictions.__new__(Predictions)
+        out._init_common(self._prob[idx], self._extent[idx], self._scale_frame[idx],
+                         [self._ids[i] for i in idx], [self._shapes[i] for i in idx], len(idx), self.n_modes)
+        out._kind, out._mean, out._poly_horizon = self._kind[idx], self._mean[idx], self._poly_horizon[idx]
+        out._log_scale = None if self._log_scale is None else self._log_scale[idx]
+        out._has_scale = self._has_scale[idx]
+        out._wp_times, out._wp_poses, out._wp_count = self._wp_times[idx], self._wp_poses[idx], self._wp_count[idx]
+        out._wp_scales = None if self._wp_scales is None else self._wp_scales[idx]
+        out._start, out._end = self._start[idx], self._end[idx]
+        out._horizon = self._horizon
+        return out
+
     def participating(self, min_probability: float = 0.0) -> NDArrayFloat:
         """``(A, M)`` bool: slots that take part (prob > 0 and prob >= ``min_probability``)."""
         return np.asarray((self._prob > 0) & (self._prob >= min_probability))

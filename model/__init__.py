@@ -1,0 +1,1 @@
+"""polycheck predictor: a torch model that emits per-actor polynomial trajectory coefficients."""
