@@ -21,6 +21,8 @@ from polycheck.shapes import is_native
 
 #: Default length of the broad phase's time slabs (s).
 SLAB_SECONDS = 0.5
+#: Instants whose collision probability is provably below this count as 0.
+PROBABILITY_FLOOR = 1e-6
 
 
 @dataclass
@@ -257,19 +259,11 @@ def check(
     scene = build_scene(pred, plans, offset, minp, pieces, kappa)
     n_threads = _threads(threads)
     timing: dict[str, float] = {"prepare": 1e3 * (_time.perf_counter() - started)}
+    step = as_scalar("dt", dt)
+    if probability and not step > 0:
+        raise ValueError(f"dt = {step!r}: expected > 0 seconds")
     result = _run(scene, plans, offset, instants, m, tolerance, pairs, detail, clearance, cap, n_threads, timing,
-                  owner)
-    if probability:
-        from polycheck.probability import collision_probability
-
-        t0 = _time.perf_counter()
-        prob, pm_prob, integrals = collision_probability(
-            pred, plans, scene, result, offset, m, minp, instants, dt, n_threads, detail
-        )
-        result.probability = prob
-        result.pair_mode_probability = pm_prob
-        result.integrals = integrals
-        timing["probability"] = 1e3 * (_time.perf_counter() - t0)
+                  owner, pred._prob if probability else None, step)
     result.actor_ids = pred.ids
     timing["total"] = 1e3 * (_time.perf_counter() - started)
     result.timing_ms = timing
@@ -279,7 +273,7 @@ def check(
 def _run(
     scene: Scene, plans: EgoPlans, offset: float, instants: NDArrayFloat | None, margin: float, tol: float,
     pairs: bool, detail: bool, clearance: bool, cap: float, n_threads: int, timing: dict[str, float],
-    owner: list[int],
+    owner: list[int], mode_prob: NDArrayFloat | None, dt: float,
 ) -> CheckResult:
     import time as _time
 
@@ -296,6 +290,8 @@ def _run(
     mode_first = np.full((n_plans, n_all, n_modes) if detail else (1, 1, 1), np.inf)
     degenerate = np.zeros(n_plans, dtype=np.int64)
     clear = np.full(n_plans, np.nan)
+    slot_prob = np.zeros((n_plans, n_all * n_modes))
+    integrals = np.zeros(n_plans, dtype=np.int64)
     total_degenerate = 0
     if n_plans and n_all:
         horizon = scene.horizon
@@ -308,10 +304,11 @@ def _run(
         numba.set_num_threads(n_threads)
         try:
             t0 = _time.perf_counter()
-            if instants is None:
-                from polycheck.kernels.motion import BOUND_SIZE
+            from polycheck.kernels.motion import BOUND_SIZE
 
-                n_slots = n_all * n_modes
+            n_slots = n_all * n_modes
+            if instants is None or mode_prob is not None:
+                # slab bounds: the continuous search and the probability's pruning read them
                 ebound = np.zeros((n_plans, n_slabs, BOUND_SIZE))
                 eaabb = np.zeros((n_plans, n_slabs, 4))
                 sbound = np.zeros((n_slots, n_slabs, BOUND_SIZE))
@@ -321,9 +318,11 @@ def _run(
                 svalid = np.zeros((n_slots, n_slabs), dtype=np.bool_)
                 evalid = np.zeros((n_plans, n_slabs), dtype=np.bool_)
                 bounds = collide.slab_bounds_parallel if parallel else collide.slab_bounds_serial
-                total_degenerate += bounds(scene.arrays, edges, margin, ebound, eaabb, sbound, saabb, srect, srate,
+                degenerate_bounds = bounds(scene.arrays, edges, margin, ebound, eaabb, sbound, saabb, srect, srate,
                                            svalid, evalid)
                 timing["bounds"] = 1e3 * (_time.perf_counter() - t0)
+            if instants is None:
+                total_degenerate += degenerate_bounds
                 t1 = _time.perf_counter()
                 kernel = collide.contact_parallel if parallel else collide.contact_serial
                 kernel(scene.arrays, edges, groups, order, n_modes, margin, tol, tol * 2.0**-20, pairs, detail,
@@ -337,7 +336,43 @@ def _run(
                        ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, clear)
                     timing["clearance"] = 1e3 * (_time.perf_counter() - t2)
             else:
-                raise NotImplementedError("discrete mode")
+                from polycheck.kernels import discrete
+
+                n_t = instants.shape[0]
+                n_chunks = max(1, -(-n_t // discrete.CHUNK))
+                n_slots = n_all * n_modes
+                epose = np.zeros((n_plans, n_t, 4))
+                eok = np.zeros((n_plans, n_t), dtype=np.bool_)
+                eaabb = np.zeros((n_plans, n_chunks, 4))
+                spose = np.zeros((n_slots, n_t, 4))
+                sok = np.zeros((n_slots, n_t), dtype=np.bool_)
+                sdefined = np.ones((n_slots, n_t), dtype=np.bool_)
+                srect = np.zeros((n_slots, n_t, 2))
+                saabb = np.zeros((n_slots, n_chunks, 4))
+                kernel = discrete.discrete_parallel if parallel else discrete.discrete_serial
+                t0 = _time.perf_counter()
+                kernel(scene.arrays, np.ascontiguousarray(instants), groups, order, n_modes, margin, pairs, detail,
+                       clearance, cap, epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
+                       first, first_actor, first_mode, pair_first, mode_first, degenerate, clear)
+                timing["kernel"] = 1e3 * (_time.perf_counter() - t0)
+            if mode_prob is not None:
+                from polycheck.kernels import probability as pk
+
+                t3 = _time.perf_counter()
+                if instants is None:  # a dt grid; the contact instants are added per pair
+                    grid = np.arange(0.0, horizon + 1e-9, dt)
+                    contact = pair_first.copy()
+                else:
+                    grid = np.ascontiguousarray(instants)
+                    contact = np.full((n_plans, n_all), np.inf)
+                grid_lo = np.searchsorted(grid, edges[:-1], side="left").astype(np.int64)
+                grid_hi = np.searchsorted(grid, edges[1:], side="left").astype(np.int64)
+                grid_hi[-1] = np.searchsorted(grid, edges[-1], side="right")
+                smax = np.ones((n_slots, n_slabs))
+                kernel_p = pk.probability_parallel if parallel else pk.probability_serial
+                kernel_p(scene.arrays, groups, order, edges, grid, grid_lo, grid_hi, margin, PROBABILITY_FLOOR,
+                         contact, sbound, svalid, evalid, eaabb, smax, slot_prob, integrals)
+                timing["probability"] = 1e3 * (_time.perf_counter() - t3)
         finally:
             numba.set_num_threads(previous)
     elif clearance:
@@ -369,17 +404,30 @@ def _run(
     def nan_inf(x: NDArrayFloat) -> NDArrayFloat:
         return np.where(np.isfinite(x), x, np.nan)
 
+    plan_prob = np.full(n_plans, np.nan)
+    pm_prob = None
+    if mode_prob is not None:
+        per_mode = slot_prob[:, : n_actors * n_modes].reshape(n_plans, n_actors, n_modes)
+        per_actor = np.minimum(np.einsum("pam,am->pa", per_mode, mode_prob), 1.0)
+        # static obstacles are certain: a contact with one makes the plan's probability 1
+        static_hit = np.isfinite(static_first).any(axis=1) if n_obstacles else np.zeros(n_plans, dtype=bool)
+        plan_prob = np.where(static_hit, 1.0, 1.0 - np.prod(1.0 - per_actor, axis=1))
+        if detail:
+            pm_prob = per_mode
+
     return CheckResult(
         collides=collides,
         first_time=nan_inf(first),
         actor=actor,
         mode=np.where(collides & ~is_static, mode, -1),
         static=static_idx,
-        probability=np.full(n_plans, np.nan),
+        probability=plan_prob,
         clearance=clear,
         pair_first_time=nan_inf(pair_first[:, :n_actors]),
         static_first_time=nan_inf(static_first),
         pair_mode_first_time=nan_inf(mode_first[:, :n_actors]) if detail else None,
+        pair_mode_probability=pm_prob,
         degenerate_heading_intervals=total_degenerate,
+        integrals=int(integrals.sum()),
     )
 

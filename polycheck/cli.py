@@ -62,7 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ImportError as exc:
         print(f"polycheck {name}: cannot load the command ({exc})", file=sys.stderr)
         return 1
-    if not isinstance(command, Command):
+    if not (callable(getattr(command, "run", None)) and callable(getattr(command, "add_arguments", None))):
         print(f"polycheck {name}: entry point does not name a polycheck.cli.Command", file=sys.stderr)
         return 1
     parser = argparse.ArgumentParser(prog=f"polycheck {name}", description=command.help)
@@ -76,5 +76,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -105,8 +105,8 @@ def _cross_product_start(design: NDArrayFloat, theta: NDArrayFloat, w: NDArrayFl
     return _normalise_gauge(params, design)
 
 
-#: The refinement keeps |(s, c)| above this (with mean(s^2 + c^2) = 1 over the samples) on a grid twice as
-#: fine as the samples: a fit whose (s, c) passes through the origin would have an undefined heading there.
+#: The refinement keeps |(s, c)| above this (with mean(s^2 + c^2) = 1 over the samples) at the samples and
+#: three points between each pair: a fit whose (s, c) passes through the origin has an undefined heading.
 HEADING_NORM_FLOOR = 1e-2
 
 
@@ -223,7 +223,12 @@ def fit(
     squares (the paper's plain method); damped Gauss–Newton then refines it with the scale gauge fixed
     (``mean_t(s^2 + c^2) = 1``), accepting only steps that lower the objective, so the refined objective
     never exceeds the linear start's. A second start (the unit-norm ``(s, c)`` whose cross product with the
-    recorded heading vectors is least, exact for polynomial data) is refined too, and the better kept. Headings are unwrapped first. Samples whose yaw is NaN (pedestrians)
+    recorded heading vectors is least, exact for polynomial data) and a third (the constant mean heading)
+    are refined too, and the best kept. Every accepted point keeps ``|(s, c)| >= 1e-2`` (with
+    ``mean(s^2 + c^2) = 1``) at the samples and three points between each pair: left alone, the normalised objective
+    can pull (s, c) through the origin to fake a heading jump (stop-and-go, reversing), and the fit would
+    have an undefined heading there. A start that violates the floor is skipped — so when the linear start
+    itself passes (near) the origin, the result may exceed its objective: the only exception. Headings are unwrapped first. Samples whose yaw is NaN (pedestrians)
     do not enter the heading term; with no yaw at all the heading is the constant 0.
 
     Data sampled from a trajectory of degree <= ``degree`` is reproduced (to about 1e-9 m at the corners).
@@ -327,7 +332,9 @@ def fit(
         # degree; the power coefficients are recovered with R at the end.
         q, r = np.linalg.qr(design[known])
         th, wk = theta[known], wb[known]
-        fine = np.linspace(0.0, 1.0, 2 * n_samples + 1) * (t[-1] / T)
+        # the samples and three points inside every gap between them
+        tau_k = t[known] / T
+        fine = np.concatenate([tau_k, (tau_k[:-1, None] + np.diff(tau_k)[:, None] * np.array([0.25, 0.5, 0.75])).ravel()])
         dense = np.linalg.solve(r.T, basis.vandermonde(fine, degree).T).T  # s, c on the fine grid
         sol = _weighted_lstsq(q, np.stack([np.sin(th), np.cos(th)], axis=1), wk)
         params = _normalise_gauge(np.concatenate([sol[:, 0], sol[:, 1]]), q)
@@ -335,14 +342,21 @@ def fit(
         linear_mean[b, 2] = np.linalg.solve(r, params[: degree + 1])
         linear_mean[b, 3] = np.linalg.solve(r, params[degree + 1 :])
         if refine:
-            params, cost, steps = _refine_heading(params, q, th, wk, max_iterations, dense)
-            start = _cross_product_start(q, th, wk)
-            other, other_cost, other_steps = params, np.inf, 0
-            if _min_norm(start, dense) >= HEADING_NORM_FLOOR:
-                other, other_cost, other_steps = _refine_heading(start, q, th, wk, max_iterations, dense)
-            if other_cost < cost:
-                params, cost, steps = other, other_cost, other_steps
-            heading_refined[b] = cost
+            # starts: the linear one, the cross-product one and the constant mean heading; only those
+            # whose heading is defined on the fine grid are refined (the constant one always is)
+            mean_dir = np.arctan2(np.sum(wk * np.sin(th)), np.sum(wk * np.cos(th)))
+            ones = q.T @ np.ones(q.shape[0])
+            starts = [params, _cross_product_start(q, th, wk),
+                      _normalise_gauge(np.concatenate([np.sin(mean_dir) * ones, np.cos(mean_dir) * ones]), q)]
+            best_cost = np.inf
+            for start in starts:
+                if _min_norm(start, dense) < HEADING_NORM_FLOOR:
+                    continue
+                cand, cand_cost, cand_steps = _refine_heading(start, q, th, wk, max_iterations, dense)
+                if cand_cost < best_cost:
+                    best, best_cost, steps = cand, cand_cost, cand_steps
+            params = best
+            heading_refined[b] = best_cost
             iterations[b] = steps
         else:
             heading_refined[b] = heading_linear[b]

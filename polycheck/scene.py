@@ -12,50 +12,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from polycheck._typing import NDArrayFloat, NDArrayInt
-from polycheck.kernels.motion import effective_degree, heading_rate_polynomials
+from polycheck.kernels.motion import pack_movers
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
-from polycheck.shapes import box_vertices, convex_hull_ccw
+from polycheck.shapes import Box, Circle, Polygon, Shape, convex_hull_ccw
 
-MoverTable = tuple[
-    NDArrayInt, NDArrayFloat, NDArrayInt, NDArrayFloat, NDArrayFloat, NDArrayFloat, NDArrayFloat,
-    NDArrayFloat, NDArrayInt, NDArrayFloat, NDArrayFloat, NDArrayInt,
-]
-
-
-def mover_table(
-    kind: NDArrayInt,
-    coef: NDArrayFloat,
-    horizon: NDArrayFloat,
-    t0: NDArrayFloat,
-    wp_times: NDArrayFloat,
-    wp_poses: NDArrayFloat,
-    wp_count: NDArrayInt,
-) -> MoverTable:
-    """The mover tuple of :mod:`polycheck.kernels.motion` for N rows of either kind."""
-    c = np.ascontiguousarray(coef, dtype=np.float64)
-    n_rows, _, size = c.shape
-    deg = effective_degree(c)
-    vcoef = np.zeros((n_rows, 2, size))
-    if size > 1:
-        vcoef[:, :, : size - 1] = c[:, :2, 1:] * np.arange(1, size)
-    wnum, wden, wdeg = heading_rate_polynomials(c, deg)
-    wt = wp_times if wp_times.shape[-1] > 0 else np.zeros((n_rows, 1))
-    wpp = wp_poses if wp_poses.shape[-2] > 0 else np.zeros((n_rows, 1, 3))
-    return (
-        np.ascontiguousarray(kind, dtype=np.int64),
-        c,
-        deg,
-        np.ascontiguousarray(horizon, dtype=np.float64),
-        np.ascontiguousarray(t0, dtype=np.float64),
-        vcoef,
-        wnum,
-        wden,
-        wdeg,
-        np.ascontiguousarray(wt, dtype=np.float64),
-        np.ascontiguousarray(wpp, dtype=np.float64),
-        np.ascontiguousarray(wp_count, dtype=np.int64),
-    )
+MoverTable = tuple[NDArrayInt, NDArrayFloat, NDArrayFloat, NDArrayFloat]
 
 
 @dataclass
@@ -75,14 +37,31 @@ class Scene:
 def _ego_arrays(plans: EgoPlans, offset: float) -> tuple[MoverTable, NDArrayFloat, NDArrayFloat]:
     n = plans.n_plans
     wp_times = np.array(plans._wp_times, dtype=np.float64) + offset
-    table = mover_table(
+    table = pack_movers(
         plans._kind, plans._mean, plans._poly_horizon, np.full(n, offset), wp_times, plans._wp_poses, plans._wp_count
     )
-    core = np.zeros((n, 4, 2))
-    for p in range(n):
-        core[p] = box_vertices(plans._extent[p], float(plans._ref_offset[p]))
+    half = plans._extent / 2.0
+    signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+    core = signs[None, :, :] * half[:, None, :]
+    core[:, :, 0] += plans._ref_offset[:, None]
     rho = np.max(np.hypot(core[..., 0], core[..., 1]), axis=1)
-    return table, core, rho
+    return table, np.ascontiguousarray(core), rho
+
+
+def _shape_tables(shapes: tuple[Shape, ...]) -> tuple[list[list[tuple[NDArrayFloat, float]]], list[NDArrayFloat]]:
+    """Pieces and bounding hull of each shape (boxes and circles without a generic hull computation)."""
+    pieces: list[list[tuple[NDArrayFloat, float]]] = []
+    hulls: list[NDArrayFloat] = []
+    for shape in shapes:
+        plist = shape.pieces()
+        pieces.append(plist)
+        if isinstance(shape, (Box, Circle, Polygon)):
+            hulls.append(plist[0][0])
+        else:
+            allv = np.concatenate([core for core, _ in plist])
+            unique = np.unique(allv, axis=0)
+            hulls.append(convex_hull_ccw(allv) if len(unique) >= 3 else unique)
+    return pieces, hulls
 
 
 def build_scene(
@@ -132,40 +111,45 @@ def build_scene(
     for s in range(n_static):
         active[(n_actors + s) * n_modes] = True
     sact = np.repeat(np.arange(n_all, dtype=np.int64), n_modes)
-    stable = mover_table(kind, coef, T, np.zeros(n_slots), wt, wp, wc)
+    stable = pack_movers(kind, coef, T, np.zeros(n_slots), wt, wp, wc)
 
-    # shapes as pieces
-    pieces: list[list[tuple[NDArrayFloat, float]]] = [shape.pieces() for shape in pred.shapes]
-    pieces += [[(np.ascontiguousarray(core, dtype=np.float64), float(r))] for core, r in static_pieces]
+    # shapes as pieces (cached per prediction set: shapes are immutable)
+    cached = getattr(pred, "_shape_cache", None)
+    if cached is None:
+        cached = _shape_tables(pred.shapes)
+        pred._shape_cache = cached  # type: ignore[attr-defined]
+    pieces = list(cached[0]) + [[(np.ascontiguousarray(core, dtype=np.float64), float(r))] for core, r in static_pieces]
+    hulls = list(cached[1]) + [core for core, _ in static_pieces]
+    counts = np.array([len(plist) for plist in pieces], dtype=np.int64)
     pstart = np.zeros(n_all + 1, dtype=np.int64)
-    vstart_list = [0]
-    prad_list: list[float] = []
-    vert_list: list[NDArrayFloat] = []
-    arho = np.zeros(n_all)
-    acrho = np.zeros(n_all)
-    hulls = []
-    hull_r = np.zeros(n_all)
-    for a, plist in enumerate(pieces):
-        pstart[a + 1] = pstart[a] + len(plist)
-        for core, radius in plist:
-            vert_list.append(core)
-            vstart_list.append(vstart_list[-1] + len(core))
-            prad_list.append(radius)
-        allv = np.concatenate([core for core, _ in plist])
-        norms = [np.hypot(core[:, 0], core[:, 1]).max() + r for core, r in plist]
-        arho[a] = max(norms)
-        acrho[a] = float(np.hypot(allv[:, 0], allv[:, 1]).max())
-        hull_r[a] = max(r for _, r in plist)
-        hulls.append(convex_hull_ccw(allv) if len(np.unique(allv, axis=0)) >= 3 else np.unique(allv, axis=0))
+    pstart[1:] = np.cumsum(counts)
+    flat = [piece for plist in pieces for piece in plist]
+    sizes = np.array([len(core) for core, _ in flat], dtype=np.int64)
+    vstart = np.zeros(len(flat) + 1, dtype=np.int64)
+    vstart[1:] = np.cumsum(sizes)
+    verts = np.concatenate([core for core, _ in flat]) if flat else np.zeros((1, 2))
+    prad = np.array([r for _, r in flat]) if flat else np.zeros(1)
+    owner = np.repeat(np.repeat(np.arange(n_all), counts), sizes)
+    norms = np.hypot(verts[:, 0], verts[:, 1]) if flat else np.zeros(1)
+    arho = np.zeros(max(n_all, 1))
+    acrho = np.zeros(max(n_all, 1))
+    hull_r = np.zeros(max(n_all, 1))
+    if flat:
+        np.maximum.at(arho, owner, norms + np.repeat(prad, sizes))
+        np.maximum.at(acrho, owner, norms)
+        np.maximum.at(hull_r, np.repeat(np.arange(n_all), counts), prad)
     hmax = max((len(h) for h in hulls), default=1)
     ahull = np.zeros((max(n_all, 1), max(hmax, 1), 2))
     ahull_n = np.zeros(max(n_all, 1), dtype=np.int64)
     for a, h in enumerate(hulls):
         ahull[a, : len(h)] = h
         ahull_n[a] = len(h)
-    verts = np.concatenate(vert_list) if vert_list else np.zeros((1, 2))
-    vstart = np.array(vstart_list, dtype=np.int64)
-    prad = np.array(prad_list if prad_list else [0.0])
+
+    # plain centred boxes take the kernels' fast path
+    abox = np.zeros((max(n_all, 1), 2))
+    for a, shape in enumerate(pred.shapes):
+        if isinstance(shape, Box):
+            abox[a] = (shape.length / 2.0, shape.width / 2.0)
 
     # confidence regions: position log-scales (polynomial slots) or waypoint scales
     ks = 1
@@ -173,11 +157,17 @@ def build_scene(
         ks = pred._log_scale.shape[-1]
     ls = np.zeros((n_slots, 2, ks))
     lsdeg = np.zeros(n_slots, dtype=np.int64)
+    lsc = np.zeros((n_slots, 4 * ks))
     wsc = np.ones((n_slots, n_points, 2))
     hasconf = np.zeros(n_slots, dtype=bool)
     if pred._log_scale is not None:
         ls[dyn] = pred._log_scale[:, :, :2].reshape(n_actors * n_modes, 2, ks)
         lsdeg[dyn] = ks - 1
+        lsc[:, : 2 * ks] = ls.reshape(n_slots, 2 * ks)
+        if ks > 1:
+            dls = np.zeros((n_slots, 2, ks))
+            dls[:, :, : ks - 1] = ls[:, :, 1:] * np.arange(1, ks)
+            lsc[:, 2 * ks :] = dls.reshape(n_slots, 2 * ks)
     if pred._wp_scales is not None:
         wsc[dyn, : pred._wp_scales.shape[2]] = pred._wp_scales.reshape(n_actors * n_modes, -1, 2)
     hasconf[dyn] = pred._has_scale.reshape(-1)
@@ -187,11 +177,11 @@ def build_scene(
     aframe[:n_actors, 1] = np.sin(pred._scale_frame)
 
     arrays = (
-        etable, ecore, erho, estart, eend,
-        stable, sact, sstart, send, active,
-        pstart, vstart, prad, np.ascontiguousarray(verts), arho if n_all else np.zeros(1),
-        ahull, ahull_n, hull_r if n_all else np.zeros(1),
-        float(kappa), ls, lsdeg, wsc, hasconf, aframe, acrho if n_all else np.zeros(1),
+        *etable, ecore, erho, estart, eend,
+        *stable, sact, sstart, send, active,
+        pstart, vstart, prad, np.ascontiguousarray(verts), arho,
+        ahull, ahull_n, hull_r,
+        float(kappa), lsc, lsdeg, wsc, hasconf, aframe, acrho, abox,
     )
     return Scene(arrays, n_plans, n_actors, n_static, n_modes, horizon, estart, eend)
 

@@ -1,25 +1,37 @@
-"""Collision kernels: many ego plans against many predicted actor slots, continuous and discrete.
+"""Continuous-time collision kernels: many ego plans against many predicted actor slots.
 
-The scene is passed as one tuple (built by :func:`polycheck.checking._scene`):
+The scene is one flat tuple (built by :func:`polycheck.scene.build_scene`; flat because numba increfs
+every array of a nested tuple it unpacks, which costs tens of nanoseconds per call in the hot loops):
 
-``(E, ecore, erho, estart, eend, S, sact, sstart, send, sactive, pstart, vstart, prad, verts, arho, ahull,
-ahull_n, ahull_r, kappa, ls, lsdeg, wsc, hasconf, aframe, acrho)``
+====  =========  =================================================================================
+0-3   emi..emw   mover table of the P plans (:mod:`polycheck.kernels.motion`)
+4     ecore      ``(P, 4, 2)`` ego box corners in the reference point's frame (ref_offset applied)
+5     erho       ``(P,)`` largest distance of an ego corner from the reference point
+6-7   estart/end ``(P,)`` validity on the prediction clock
+8-11  smi..smw   mover table of the N = (A + S) × M actor slots (static pieces appended as actors)
+12    sact       ``(N,)`` actor of each slot
+13-14 sstart/end ``(N,)`` validity
+15    sactive    ``(N,)`` slot takes part
+16    pstart     ``(A + 1,)`` actor a owns pieces ``pstart[a]:pstart[a + 1]``
+17    vstart     ``(Q + 1,)`` piece q has body-frame vertices ``verts[vstart[q]:vstart[q + 1]]``
+18    prad       ``(Q,)`` piece radius (a piece is a convex polygon grown by its radius)
+19    verts      ``(V, 2)``
+20    arho       ``(A,)`` bounding radius (vertex norm + radius)
+21-23 ahull...   ``(A, H, 2)`` convex hull of all pieces, its vertex count, the largest piece radius
+24    kappa      ``-ln(1 - alpha)`` of the confidence region (0 = off)
+25    lsc        ``(N, 4 Ks)`` log-scale polynomials of c_x, c_y and their d/dtau (offsets 0, Ks, 2Ks, 3Ks)
+26    lsdeg      ``(N,)`` their degree
+27    wsc        ``(N, K, 2)`` waypoint Laplace scales (linear in between)
+28    hasconf    ``(N,)`` slot has scales
+29    aframe     ``(A, 2)`` cos, sin of each actor's scale frame
+30    acrho      ``(A,)`` largest core-vertex norm (rotation moves no shape point faster than
+                 ``|omega| acrho``: discs turn into themselves)
+31    abox       ``(A, 2)`` half length and width when the actor is one centred box (fast path), else 0
+====  =========  =================================================================================
 
-- ``E``, ``S``: mover tables (:mod:`polycheck.kernels.motion`) of the P plans and the N actor slots;
-- ``ecore (P, 4, 2)`` the ego box in the reference point's frame, ``erho (P,)`` its bounding radius;
-- ``estart, eend (P,)``, ``sstart, send (N,)`` validity on the prediction clock; ``sact (N,)`` the actor of a
-  slot, ``sactive (N,)`` whether it takes part;
-- actor shapes as pieces: actor a owns pieces ``pstart[a]:pstart[a + 1]``, piece q has vertices
-  ``verts[vstart[q]:vstart[q + 1]]`` (body frame) and radius ``prad[q]``; ``arho (A,)`` bounding radius,
-  ``ahull (A, H, 2)`` / ``ahull_n`` / ``ahull_r`` the convex hull of all pieces and their largest radius
-  (used for bounds);
-- confidence regions: ``kappa = -ln(1 - alpha)`` (0 = off), polynomial log-scales ``ls (N, 2, Ks)`` of
-  degree ``lsdeg``, waypoint scales ``wsc (N, K, 2)``, ``hasconf (N,)``, ``aframe (A, 2)`` cos/sin of
-  each actor's scale frame; ``acrho (A,)`` the largest distance of a core vertex from the reference point
-  (rotation moves no shape point faster than ``|omega| acrho``: discs turn into themselves).
-
-Contact means the shapes, grown by ``margin`` each, overlap: ``dist - radii - 2 margin <= 0`` ("touching
-counts"). All times are seconds on the prediction clock.
+Contact means the shapes, grown by ``margin`` each, overlap: ``dist - radii - 2 margin <= 0`` (touching
+counts). All times are seconds on the prediction clock. See :func:`polycheck.checking.check` for the
+guarantee of the continuous search.
 """
 
 from __future__ import annotations
@@ -30,7 +42,7 @@ import numpy as np
 from numba import njit, prange
 
 from polycheck._typing import NDArrayFloat
-from polycheck.kernels.geometry import minkowski_rect, place, polygon_distance, sat_best_axis, sat_gap
+from polycheck.kernels.geometry import box_distance, box_gap, minkowski_rect, place, polygon_distance, sat_best_axis, sat_gap
 from polycheck.kernels.motion import (
     BOUND_SIZE,
     bound_aabb,
@@ -39,6 +51,7 @@ from polycheck.kernels.motion import (
     mover_pose,
     relative_speed_bound,
     to_bernstein,
+    waypoint_segment,
 )
 
 INF = math.inf
@@ -48,8 +61,8 @@ STACK = 256
 
 @njit(cache=True, nogil=True)
 def _buffers(width: int):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    """Thread-local scratch: (work, bound_e, bound_s, rect, pose, poly_e, poly_s, poly_t, stack_lo, stack_hi,
-    no_rect)."""
+    """Thread-local scratch: (work, bound_e, bound_s, rect, pose_e, poly_e, poly_s, poly_t, stack_lo,
+    stack_hi, no_rect, pose_s)."""
     no_rect = np.zeros(4)
     no_rect[2] = 1.0
     return (
@@ -64,64 +77,71 @@ def _buffers(width: int):  # type: ignore[no-untyped-def]  # pragma: no cover - 
         np.zeros(STACK),
         np.zeros(STACK),
         no_rect,
+        np.zeros(4),
     )
 
 
 @njit(cache=True, nogil=True)
-def _conf_rect(scene, j: int, t: float, rect: NDArrayFloat) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+def _width(scene) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Columns the ``work`` scratch needs (Bernstein points of degree <= 2 D and of the log-scales)."""
+    return max(scene[2].shape[1] // 5 + 2, scene[10].shape[1] // 5 + 2, scene[25].shape[1] // 4 + 2)
+
+
+@njit(cache=True, nogil=True)
+def conf_rect(scene, j: int, t: float, rect: NDArrayFloat) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Confidence rectangle of slot j at t: ``(qx, qy, cos, sin)`` with ``q = kappa b(t)``; zeros if off."""
-    S = scene[5]
-    kappa, ls, lsdeg, wsc, hasconf, aframe = scene[18], scene[19], scene[20], scene[21], scene[22], scene[23]
-    a = scene[6][j]
+    kappa, hasconf, aframe = scene[24], scene[28], scene[29]
+    a = scene[12][j]
     rect[2] = aframe[a, 0]
     rect[3] = aframe[a, 1]
     if kappa == 0.0 or not hasconf[j]:
         rect[0] = 0.0
         rect[1] = 0.0
         return
-    kind, T, t0, wt, wc = S[0], S[3], S[4], S[9], S[11]
-    if kind[j] == 0:
-        tau = (t - t0[j]) / T[j]
+    smi, smf, smw = scene[8], scene[9], scene[11]
+    lsc, lsdeg, wsc = scene[25], scene[26], scene[27]
+    if smi[j, 0] == 0:
+        ks = lsc.shape[1] // 4
+        tau = (t - smf[j, 1]) / smf[j, 0]
         for c in range(2):
             acc = 0.0
             for n in range(lsdeg[j], -1, -1):
-                acc = acc * tau + ls[j, c, n]
+                acc = acc * tau + lsc[j, c * ks + n]
             rect[c] = kappa * math.exp(acc)
         return
-    count = wc[j]
-    row = wt[j]
+    count = smi[j, 3]
     if count == 1:
         rect[0] = kappa * wsc[j, 0, 0]
         rect[1] = kappa * wsc[j, 0, 1]
         return
-    i = 0
-    while i < count - 2 and row[i + 1] <= t:
-        i += 1
-    f = min(1.0, max(0.0, (t - row[i]) / (row[i + 1] - row[i])))
+    i = waypoint_segment(smw, j, count, t)
+    f = min(1.0, max(0.0, (t - smw[j, i, 0]) / (smw[j, i + 1, 0] - smw[j, i, 0])))
     rect[0] = kappa * (wsc[j, i, 0] + f * (wsc[j, i + 1, 0] - wsc[j, i, 0]))
     rect[1] = kappa * (wsc[j, i, 1] + f * (wsc[j, i + 1, 1] - wsc[j, i, 1]))
 
 
 @njit(cache=True, nogil=True)
-def _conf_bound(scene, j: int, a: float, b: float, work: NDArrayFloat, rect: NDArrayFloat) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Largest confidence rectangle of slot j over [a, b] into ``rect``; returns a bound on |dq/dt|."""
-    S = scene[5]
-    kappa, ls, lsdeg, wsc, hasconf, aframe = scene[18], scene[19], scene[20], scene[21], scene[22], scene[23]
-    act = scene[6][j]
+def conf_bound(scene, j: int, a: float, b: float, work: NDArrayFloat, rect: NDArrayFloat) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Largest confidence rectangle of slot j over [a, b] into ``rect``; returns a bound on |dq/dt| (m/s)."""
+    kappa, hasconf, aframe = scene[24], scene[28], scene[29]
+    act = scene[12][j]
     rect[2] = aframe[act, 0]
     rect[3] = aframe[act, 1]
     if kappa == 0.0 or not hasconf[j]:
         rect[0] = 0.0
         rect[1] = 0.0
         return 0.0
-    kind, T, t0, wt, wc = S[0], S[3], S[4], S[9], S[11]
+    smi, smf, smw = scene[8], scene[9], scene[11]
+    lsc, lsdeg, wsc = scene[25], scene[26], scene[27]
     rate2 = 0.0
-    if kind[j] == 0:
-        ta = (a - t0[j]) / T[j]
-        tb = (b - t0[j]) / T[j]
+    if smi[j, 0] == 0:
+        ks = lsc.shape[1] // 4
+        T = smf[j, 0]
+        ta = (a - smf[j, 1]) / T
+        tb = (b - smf[j, 1]) / T
         d = lsdeg[j]
         for c in range(2):
-            to_bernstein(ls[j, c], d, ta, tb, work[7], work[6])
+            to_bernstein(lsc, j, c * ks, d, ta, tb, work, 6)
             hi = -INF
             for i in range(d + 1):
                 hi = max(hi, work[6, i])
@@ -130,75 +150,86 @@ def _conf_bound(scene, j: int, a: float, b: float, work: NDArrayFloat, rect: NDA
             # d/dt exp(p) = exp(p) p' / T; bound p' by the Bernstein points of its derivative
             slope = 0.0
             if d >= 1:
-                for n in range(d):
-                    work[5, n] = ls[j, c, n + 1] * (n + 1)
-                to_bernstein(work[5], d - 1, ta, tb, work[7], work[6])
+                to_bernstein(lsc, j, (2 + c) * ks, d - 1, ta, tb, work, 6)
                 for i in range(d):
                     slope = max(slope, abs(work[6, i]))
-            rate2 += (q * slope / T[j]) ** 2
+            rate2 += (q * slope / T) ** 2
         return math.sqrt(rate2)
-    count = wc[j]
-    row = wt[j]
+    count = smi[j, 3]
     if count == 1:
         rect[0] = kappa * wsc[j, 0, 0]
         rect[1] = kappa * wsc[j, 0, 1]
         return 0.0
-    i0 = 0
-    while i0 < count - 2 and row[i0 + 1] <= a:
-        i0 += 1
-    i1 = i0
-    while i1 < count - 2 and row[i1 + 1] < b:
-        i1 += 1
+    i0 = waypoint_segment(smw, j, count, a)
+    i1 = waypoint_segment(smw, j, count, b)
     for c in range(2):
         hi = 0.0
         slope = 0.0
         for i in range(i0, i1 + 2):
             hi = max(hi, wsc[j, i, c])
         for i in range(i0, i1 + 1):
-            slope = max(slope, abs(wsc[j, i + 1, c] - wsc[j, i, c]) / (row[i + 1] - row[i]))
+            slope = max(slope, abs(wsc[j, i + 1, c] - wsc[j, i, c]) / (smw[j, i + 1, 0] - smw[j, i, 0]))
         rect[c] = kappa * hi
         rate2 += (kappa * slope) ** 2
     return math.sqrt(rate2)
 
 
 @njit(cache=True, nogil=True)
-def _clearance_at(scene, p: int, j: int, t: float, margin: float, exact: bool, buf) -> tuple[float, bool, bool]:  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Clearance of plan p and slot j at t: ``(value, contact, degenerate)``.
+def _grow_by_rect(poly: NDArrayFloat, n: int, rect: NDArrayFloat, tmp: NDArrayFloat) -> int:  # pragma: no cover
+    """``poly ⊕ rect`` in place (no-op for a zero rectangle); returns the vertex count."""
+    if rect[0] == 0.0 and rect[1] == 0.0:
+        return n
+    m = minkowski_rect(poly, n, rect[0], rect[1], rect[2], rect[3], tmp)
+    for i in range(m):
+        poly[i, 0] = tmp[i, 0]
+        poly[i, 1] = tmp[i, 1]
+    return m
 
-    ``value`` = distance between the shapes grown by ``margin`` (<= 0 on contact). With ``exact=False``
-    a positive value may be a lower bound (the separating-axis gap) when the shapes are apart by more
-    than the threshold; contact is always decided exactly.
+
+@njit(cache=True, nogil=True)
+def pose_clearance(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    scene, p: int, j: int, ep: NDArrayFloat, sp: NDArrayFloat, ok: bool, rect: NDArrayFloat, margin: float,
+    exact: bool, buf,
+) -> float:
+    """Clearance of plan p at pose ``ep`` and slot j at pose ``sp`` (both ``(x, y, cos, sin)``; ``ok`` False
+    when the slot's heading is undefined: its circumscribed disc is used), with the confidence rectangle
+    ``rect``: the distance between the shapes grown by ``margin``, <= 0 on contact.
+
+    With ``exact=False`` a positive value may be a lower bound (the separating-axis gap) when the shapes
+    are apart by more than the threshold; a contact (value <= 0) is always decided exactly.
     """
-    E, ecore, S = scene[0], scene[1], scene[5]
-    pstart, vstart, prad, verts, arho = scene[10], scene[11], scene[12], scene[13], scene[14]
-    pose, poly_e, poly_s, poly_t, rect = buf[4], buf[5], buf[6], buf[7], buf[3]
-    mover_pose(E, p, t, pose)
-    place(ecore[p], 4, pose[0], pose[1], pose[2], pose[3], poly_e)
-    ok = mover_pose(S, j, t, pose)
-    _conf_rect(scene, j, t, rect)
-    act = scene[6][j]
+    ecore = scene[4]
+    act = scene[12][j]
+    abox = scene[31]
+    if ok and abox[act, 0] > 0.0 and rect[0] == 0.0 and rect[1] == 0.0:
+        # fast path: two rectangles; the separating-axis gap is exact for overlap
+        off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
+        gap, _, _ = box_gap(ep[0] + ep[2] * off, ep[1] + ep[3] * off, ep[2], ep[3],
+                            0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]), ecore[p, 0, 1],
+                            sp[0], sp[1], sp[2], sp[3], abox[act, 0], abox[act, 1])
+        threshold = 2.0 * margin
+        if gap > threshold and not exact:
+            return gap - threshold
+        if gap <= 0.0:
+            return gap - threshold if threshold > 0.0 else 0.0
+        if threshold == 0.0 and not exact:
+            return gap
+        return box_distance(ep[0] + ep[2] * off, ep[1] + ep[3] * off, ep[2], ep[3],
+                            0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]), ecore[p, 0, 1],
+                            sp[0], sp[1], sp[2], sp[3], abox[act, 0], abox[act, 1]) - threshold
+    pstart, vstart, prad, verts, arho = scene[16], scene[17], scene[18], scene[19], scene[20]
+    poly_e, poly_s, poly_t = buf[5], buf[6], buf[7]
+    place(ecore[p], 4, ep[0], ep[1], ep[2], ep[3], poly_e)
+    if not ok:
+        poly_s[0, 0] = sp[0]
+        poly_s[0, 1] = sp[1]
+        n = _grow_by_rect(poly_s, 1, rect, poly_t)
+        return polygon_distance(poly_e, 4, poly_s, n) - arho[act] - 2.0 * margin
     best = INF
-    contact = False
-    if not ok:  # heading undefined at this instant: the circumscribed disc
-        poly_s[0, 0] = pose[0]
-        poly_s[0, 1] = pose[1]
-        n = 1
-        radius = arho[act]
-        if rect[0] > 0.0 or rect[1] > 0.0:
-            n = minkowski_rect(poly_s, 1, rect[0], rect[1], rect[2], rect[3], poly_t)
-            for i in range(n):
-                poly_s[i, 0] = poly_t[i, 0]
-                poly_s[i, 1] = poly_t[i, 1]
-        d = polygon_distance(poly_e, 4, poly_s, n) - radius - 2.0 * margin
-        return d, d <= 0.0, True
     for q in range(pstart[act], pstart[act + 1]):
         n = vstart[q + 1] - vstart[q]
-        place(verts[vstart[q]:], n, pose[0], pose[1], pose[2], pose[3], poly_s)
-        if rect[0] > 0.0 or rect[1] > 0.0:
-            n = minkowski_rect(poly_s, n, rect[0], rect[1], rect[2], rect[3], poly_t)
-            for i in range(n):
-                poly_s[i, 0] = poly_t[i, 0]
-                poly_s[i, 1] = poly_t[i, 1]
+        place(verts[vstart[q]:], n, sp[0], sp[1], sp[2], sp[3], poly_s)
+        n = _grow_by_rect(poly_s, n, rect, poly_t)
         threshold = prad[q] + 2.0 * margin
         gap = sat_gap(poly_e, 4, poly_s, n)
         if not exact and gap > threshold:
@@ -209,25 +240,36 @@ def _clearance_at(scene, p: int, j: int, t: float, margin: float, exact: bool, b
                 value = polygon_distance(poly_e, 4, poly_s, n)
         else:
             value = polygon_distance(poly_e, 4, poly_s, n) - threshold
-        if value <= 0.0:
-            contact = True
         best = min(best, value)
-    return best, contact, False
+    return best
 
 
 @njit(cache=True, nogil=True)
-def _interval_gap(scene, p: int, j: int, a: float, b: float, margin: float, buf) -> tuple[float, bool]:  # type: ignore[no-untyped-def]  # pragma: no cover
+def clearance_at(scene, p: int, j: int, t: float, margin: float, exact: bool, buf) -> tuple[float, bool, bool]:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`pose_clearance` at time t: ``(value, contact, heading undefined)``."""
+    ep, sp, rect = buf[4], buf[11], buf[3]
+    mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
+    ok = mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
+    if scene[24] > 0.0:
+        conf_rect(scene, j, t, rect)
+    else:
+        rect[0] = 0.0
+        rect[1] = 0.0
+    value = pose_clearance(scene, p, j, ep, sp, ok, rect, margin, exact, buf)
+    return value, value <= 0.0, not ok
+
+
+@njit(cache=True, nogil=True)
+def interval_gap(scene, p: int, j: int, a: float, b: float, margin: float, buf) -> tuple[float, bool]:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Separation of the regions plan p and slot j sweep over [a, b] minus ``2 margin`` (> 0: no contact
     anywhere in the interval), and whether the slot's heading was undefined somewhere."""
-    E, ecore, erho, S = scene[0], scene[1], scene[2], scene[5]
-    arho, ahull, ahull_n, ahull_r = scene[14], scene[15], scene[16], scene[17]
     work, be, bs, rect = buf[0], buf[1], buf[2], buf[3]
-    mover_bound(E, p, a, b, work, be)
-    defined = mover_bound(S, j, a, b, work, bs)
-    _conf_bound(scene, j, a, b, work, rect)
-    act = scene[6][j]
-    gap = bound_gap(be, ecore[p], 4, 0.0, erho[p], buf[10], bs, ahull[act], ahull_n[act], ahull_r[act],
-                    scene[24][act], rect)
+    mover_bound(scene[0], scene[1], scene[2], scene[3], p, a, b, work, be)
+    defined = mover_bound(scene[8], scene[9], scene[10], scene[11], j, a, b, work, bs)
+    conf_bound(scene, j, a, b, work, rect)
+    act = scene[12][j]
+    gap = bound_gap(be, scene[4][p], 4, 0.0, scene[5][p], buf[10],
+                    bs, scene[21][act], scene[22][act], scene[23][act], scene[30][act], rect)
     return gap - 2.0 * margin, not defined
 
 
@@ -249,7 +291,7 @@ def _subdivide(scene, p: int, j: int, a: float, b: float, margin: float, tol: fl
         lo = lo_stack[top]
         hi = hi_stack[top]
         top -= 1
-        gap, degen = _interval_gap(scene, p, j, lo, hi, margin, buf)
+        gap, degen = interval_gap(scene, p, j, lo, hi, margin, buf)
         if degen:
             degenerate += 1
         if gap > 0.0:
@@ -258,7 +300,7 @@ def _subdivide(scene, p: int, j: int, a: float, b: float, margin: float, tol: fl
         if width <= tol:
             for k in range(3):
                 t = lo if k == 0 else (0.5 * (lo + hi) if k == 1 else hi)
-                value, contact, _ = _clearance_at(scene, p, j, t, margin, False, buf)
+                _, contact, _ = clearance_at(scene, p, j, t, margin, False, buf)
                 if contact:
                     return lo, degenerate
             if width <= tol_min or top + 2 >= lo_stack.shape[0]:
@@ -279,41 +321,48 @@ def _advance(scene, p: int, j: int, t: float, margin: float, be: NDArrayFloat, b
 
     Per piece, the best separating axis e at t (fixed in the world from then on) gives a gap g that
     lower-bounds the distance; it can shrink no faster than the largest closing velocity along e allowed
-    by the velocity boxes of ``be`` / ``bs`` plus each shape's heading rate times its bounding radius plus
-    the confidence growth ``rate``. So no contact happens within ``(g - threshold) / V_e``.
+    by the velocity boxes of ``be`` / ``bs``, plus each shape's heading-rate bound times its bounding radius,
+    plus the confidence growth ``rate``. So no contact happens within ``(g - threshold) / V_e``.
     """
-    E, ecore, erho, S = scene[0], scene[1], scene[2], scene[5]
-    pstart, vstart, prad, verts, arho, acrho = scene[10], scene[11], scene[12], scene[13], scene[14], scene[24]
-    pose, poly_e, poly_s, poly_t, rect = buf[4], buf[5], buf[6], buf[7], buf[3]
-    mover_pose(E, p, t, pose)
-    place(ecore[p], 4, pose[0], pose[1], pose[2], pose[3], poly_e)
-    ok = mover_pose(S, j, t, pose)
-    _conf_rect(scene, j, t, rect)
-    act = scene[6][j]
-    spin = be[12] * erho[p] + bs[12] * acrho[act] + rate
-    step = INF
+    ecore, erho = scene[4], scene[5]
+    ep, sp, rect = buf[11], buf[4], buf[3]
+    mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
+    ok = mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
+    if scene[24] > 0.0:
+        conf_rect(scene, j, t, rect)
+    else:
+        rect[0] = 0.0
+        rect[1] = 0.0
+    act = scene[12][j]
+    spin = be[12] * erho[p] + bs[12] * scene[30][act] + rate
+    abox = scene[31]
+    if ok and abox[act, 0] > 0.0 and rect[0] == 0.0 and rect[1] == 0.0 and margin == 0.0:
+        off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
+        gap, ex, ey = box_gap(ep[0] + ep[2] * off, ep[1] + ep[3] * off, ep[2], ep[3],
+                              0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]), ecore[p, 0, 1],
+                              sp[0], sp[1], sp[2], sp[3], abox[act, 0], abox[act, 1])
+        if gap <= 0.0:
+            return 0.0, True, False
+        closing = (max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex)
+                   + max((be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey))
+        speed = max(closing, 0.0) + spin
+        return (gap / speed if speed > 0.0 else INF), False, False
+    pstart, vstart, prad, verts, arho = scene[16], scene[17], scene[18], scene[19], scene[20]
+    poly_e, poly_s, poly_t = buf[5], buf[6], buf[7]
+    place(ecore[p], 4, ep[0], ep[1], ep[2], ep[3], poly_e)
     if not ok:
-        poly_s[0, 0] = pose[0]
-        poly_s[0, 1] = pose[1]
-        n = 1
-        if rect[0] > 0.0 or rect[1] > 0.0:
-            n = minkowski_rect(poly_s, 1, rect[0], rect[1], rect[2], rect[3], poly_t)
-            for i in range(n):
-                poly_s[i, 0] = poly_t[i, 0]
-                poly_s[i, 1] = poly_t[i, 1]
+        poly_s[0, 0] = sp[0]
+        poly_s[0, 1] = sp[1]
+        n = _grow_by_rect(poly_s, 1, rect, poly_t)
         d = polygon_distance(poly_e, 4, poly_s, n) - arho[act] - 2.0 * margin
         if d <= 0.0:
             return 0.0, True, True
-        speed = relative_speed_bound(be, bs) + spin
-        return d / speed, False, True
+        return d / (relative_speed_bound(be, bs) + spin), False, True
+    step = INF
     for q in range(pstart[act], pstart[act + 1]):
         n = vstart[q + 1] - vstart[q]
-        place(verts[vstart[q]:], n, pose[0], pose[1], pose[2], pose[3], poly_s)
-        if rect[0] > 0.0 or rect[1] > 0.0:
-            n = minkowski_rect(poly_s, n, rect[0], rect[1], rect[2], rect[3], poly_t)
-            for i in range(n):
-                poly_s[i, 0] = poly_t[i, 0]
-                poly_s[i, 1] = poly_t[i, 1]
+        place(verts[vstart[q]:], n, sp[0], sp[1], sp[2], sp[3], poly_s)
+        n = _grow_by_rect(poly_s, n, rect, poly_t)
         threshold = prad[q] + 2.0 * margin
         gap, ex, ey = sat_best_axis(poly_e, 4, poly_s, n)
         if gap <= threshold:
@@ -323,19 +372,69 @@ def _advance(scene, p: int, j: int, t: float, margin: float, be: NDArrayFloat, b
             if d <= threshold:
                 return 0.0, True, False
             # apart, but the axis gap is no use: advance isotropically on the true distance
-            speed = relative_speed_bound(be, bs) + spin
-            step = min(step, (d - threshold) / speed)
+            step = min(step, (d - threshold) / (relative_speed_bound(be, bs) + spin))
             continue
-        # closing velocity along e: max over the velocity boxes of (v_ego - v_slot) . e
-        lo_x = be[8] - bs[9]
-        hi_x = be[9] - bs[8]
-        lo_y = be[10] - bs[11]
-        hi_y = be[11] - bs[10]
-        closing = max(lo_x * ex, hi_x * ex) + max(lo_y * ey, hi_y * ey)
+        closing = (max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex)
+                   + max((be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey))
         speed = max(closing, 0.0) + spin
         if speed > 0.0:
             step = min(step, (gap - threshold) / speed)
     return step, False, False
+
+
+@njit(cache=True, nogil=True)
+def _advance_box(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox,
+    act: int, p: int, j: int, t: float, be: NDArrayFloat, bs: NDArrayFloat, ep: NDArrayFloat, sp: NDArrayFloat,
+) -> tuple[float, bool, bool]:
+    """:func:`_advance` for the common case (a plain box actor, no margin, no confidence region), with the
+    arrays passed one by one: ``(step, contact, fell back)``; ``fell back`` means the slot's heading is
+    undefined at t and the caller must use the general step."""
+    mover_pose(emi, emf, emc, emw, p, t, ep)
+    if not mover_pose(smi, smf, smc, smw, j, t, sp):
+        return 0.0, False, True
+    off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
+    gap, ex, ey = box_gap(ep[0] + ep[2] * off, ep[1] + ep[3] * off, ep[2], ep[3],
+                          0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]), ecore[p, 0, 1],
+                          sp[0], sp[1], sp[2], sp[3], abox[act, 0], abox[act, 1])
+    if gap <= 0.0:
+        return 0.0, True, False
+    closing = (max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex)
+               + max((be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey))
+    speed = max(closing, 0.0) + be[12] * erho[p] + bs[12] * acrho[act]
+    return (gap / speed if speed > 0.0 else INF), False, False
+
+
+@njit(cache=True, nogil=True)
+def _first_contact_box(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox,
+    act: int, p: int, j: int, a: float, b: float, be: NDArrayFloat, bs: NDArrayFloat, tol: float,
+    ep: NDArrayFloat, sp: NDArrayFloat,
+) -> tuple[float, float, bool]:
+    """The fast path of :func:`_first_contact` (plain box actor, no margin, no confidence region):
+    ``(contact time or inf, where it stopped, settled)``; not settled (a graze, or an undefined heading)
+    means the caller continues from the returned time with the general search."""
+    t = a
+    for _ in range(200):
+        step, contact, fell_back = _advance_box(emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox,
+                                                act, p, j, t, be, bs, ep, sp)
+        if fell_back:
+            return INF, t, False
+        if contact:
+            return t, t, True
+        if not step < INF:
+            return INF, t, True
+        if step < 0.125 * tol:
+            probe = min(t + tol, b)
+            _, contact, fell_back = _advance_box(emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox,
+                                                 act, p, j, probe, be, bs, ep, sp)
+            if contact:
+                return t, t, True
+            return INF, t, False
+        t += step
+        if t > b:
+            return INF, t, True
+    return INF, t, False
 
 
 @njit(cache=True, nogil=True)
@@ -351,21 +450,30 @@ def _first_contact(
     :func:`_subdivide`.
     """
     if a == b:
-        value, contact, degen = _clearance_at(scene, p, j, a, margin, False, buf)
+        _, contact, degen = clearance_at(scene, p, j, a, margin, False, buf)
         return (a if contact else INF), (1 if degen else 0)
+    emi, emf, emc, emw, ecore, erho = scene[0], scene[1], scene[2], scene[3], scene[4], scene[5]
+    smi, smf, smc, smw, acrho, abox = scene[8], scene[9], scene[10], scene[11], scene[30], scene[31]
+    act = scene[12][j]
+    fast = abox[act, 0] > 0.0 and margin == 0.0 and (scene[24] == 0.0 or not scene[28][j])
+    ep, sp = buf[11], buf[4]
     t = a
     degenerate = 0
     for _ in range(200):
-        step, contact, degen = _advance(scene, p, j, t, margin, be, bs, rate, buf)
-        if degen:
-            degenerate += 1
+        fell_back = True
+        if fast:
+            step, contact, fell_back = _advance_box(emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho,
+                                                    abox, act, p, j, t, be, bs, ep, sp)
+        if fell_back:
+            step, contact, degen = _advance(scene, p, j, t, margin, be, bs, rate, buf)
+            if degen:
+                degenerate += 1
         if contact:
             return t, degenerate
         if not step < INF:
             return INF, degenerate
         if step < 0.125 * tol:
-            probe = min(t + tol, b)
-            value, contact, _ = _clearance_at(scene, p, j, probe, margin, False, buf)
+            _, contact, _ = clearance_at(scene, p, j, min(t + tol, b), margin, False, buf)
             if contact:
                 return t, degenerate
             break
@@ -377,52 +485,64 @@ def _first_contact(
 
 
 @njit(cache=True, nogil=True)
-def _plan_slab_bound(scene, p: int, k: int, edges: NDArrayFloat, margin: float, width: int, ebound, eaabb, evalid) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Bound and swept AABB (grown by ``margin``) of plan p over slab k."""
-    E, ecore, erho, estart, eend = scene[0], scene[1], scene[2], scene[3], scene[4]
-    a = max(edges[k], estart[p])
-    b = min(edges[k + 1], eend[p])
-    if a > b:
-        evalid[p, k] = False
-        return
-    evalid[p, k] = True
-    work = np.zeros((8, width))
-    mover_bound(E, p, a, b, work, ebound[p, k])
+def _plan_slab_bounds(scene, p0: int, p1: int, edges: NDArrayFloat, margin: float, ebound, eaabb, evalid) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Bound and swept AABB (grown by ``margin``) of plans p0..p1-1 over every slab."""
+    emi, emf, emc, emw = scene[0], scene[1], scene[2], scene[3]
+    ecore, erho, estart, eend = scene[4], scene[5], scene[6], scene[7]
+    work = np.zeros((8, _width(scene)))
     no_rect = np.zeros(4)
     no_rect[2] = 1.0
-    bound_aabb(ebound[p, k], ecore[p], 4, 0.0, erho[p], no_rect, eaabb[p, k])
-    eaabb[p, k, 0] -= margin
-    eaabb[p, k, 1] += margin
-    eaabb[p, k, 2] -= margin
-    eaabb[p, k, 3] += margin
+    for p in range(p0, p1):
+        for k in range(edges.shape[0] - 1):
+            a = max(edges[k], estart[p])
+            b = min(edges[k + 1], eend[p])
+            if a > b:
+                evalid[p, k] = False
+                continue
+            evalid[p, k] = True
+            mover_bound(emi, emf, emc, emw, p, a, b, work, ebound[p, k])
+            bound_aabb(ebound[p, k], ecore[p], 4, 0.0, erho[p], no_rect, eaabb[p, k])
+            eaabb[p, k, 0] -= margin
+            eaabb[p, k, 1] += margin
+            eaabb[p, k, 2] -= margin
+            eaabb[p, k, 3] += margin
 
 
 @njit(cache=True, nogil=True)
-def _slot_slab_bound(scene, j: int, k: int, edges: NDArrayFloat, margin: float, width: int, sbound, saabb, srect, srate, svalid) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Bound, confidence rectangle and swept AABB of slot j over slab k; 1 if its heading is undefined."""
-    S, sact, sstart, send, sactive = scene[5], scene[6], scene[7], scene[8], scene[9]
-    ahull, ahull_n, ahull_r = scene[15], scene[16], scene[17]
-    a = max(edges[k], sstart[j])
-    b = min(edges[k + 1], send[j])
-    if a > b or not sactive[j]:
-        svalid[j, k] = False
-        return 0
-    svalid[j, k] = True
-    work = np.zeros((8, width))
-    defined = mover_bound(S, j, a, b, work, sbound[j, k])
-    act = sact[j]
-    srate[j, k] = _conf_bound(scene, j, a, b, work, srect[j, k])
-    bound_aabb(sbound[j, k], ahull[act], ahull_n[act], ahull_r[act], scene[24][act], srect[j, k], saabb[j, k])
-    saabb[j, k, 0] -= margin
-    saabb[j, k, 1] += margin
-    saabb[j, k, 2] -= margin
-    saabb[j, k, 3] += margin
-    return 0 if defined else 1
-
-
-@njit(cache=True, nogil=True)
-def _width(scene) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
-    return max(scene[5][1].shape[2] * 2 + 2, scene[0][1].shape[2] * 2 + 2, scene[19].shape[2] + 2)
+def _slot_slab_bounds(scene, j0: int, j1: int, edges: NDArrayFloat, margin: float, sbound, saabb, srect, srate, svalid) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Bound, confidence rectangle and swept AABB of slots j0..j1-1 over every slab; returns how many
+    slot-slabs have an undefined heading."""
+    smi, smf, smc, smw = scene[8], scene[9], scene[10], scene[11]
+    sact, sstart, send, sactive = scene[12], scene[13], scene[14], scene[15]
+    ahull, ahull_n, ahull_r, acrho, aframe = scene[21], scene[22], scene[23], scene[30], scene[29]
+    confident = scene[24] > 0.0
+    work = np.zeros((8, _width(scene)))
+    degenerate = 0
+    for j in range(j0, j1):
+        act = sact[j]
+        for k in range(edges.shape[0] - 1):
+            a = max(edges[k], sstart[j])
+            b = min(edges[k + 1], send[j])
+            if a > b or not sactive[j]:
+                svalid[j, k] = False
+                continue
+            svalid[j, k] = True
+            if not mover_bound(smi, smf, smc, smw, j, a, b, work, sbound[j, k]):
+                degenerate += 1
+            if confident:
+                srate[j, k] = conf_bound(scene, j, a, b, work, srect[j, k])
+            else:
+                srect[j, k, 0] = 0.0
+                srect[j, k, 1] = 0.0
+                srect[j, k, 2] = aframe[act, 0]
+                srect[j, k, 3] = aframe[act, 1]
+                srate[j, k] = 0.0
+            bound_aabb(sbound[j, k], ahull[act], ahull_n[act], ahull_r[act], acrho[act], srect[j, k], saabb[j, k])
+            saabb[j, k, 0] -= margin
+            saabb[j, k, 1] += margin
+            saabb[j, k, 2] -= margin
+            saabb[j, k, 3] += margin
+    return degenerate
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -437,11 +557,15 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
     first, first_actor, first_mode, pair_first, mode_first, degenerate,
 ):
     """Earliest contacts of the plans of group g (slab by slab, earliest first)."""
-    ecore, erho, estart, eend = scene[1], scene[2], scene[3], scene[4]
-    sact, sstart, send = scene[6], scene[7], scene[8]
+    emi, emf, emc, emw, ecore, erho, estart, eend = (scene[0], scene[1], scene[2], scene[3], scene[4], scene[5],
+                                                     scene[6], scene[7])
+    smi, smf, smc, smw, sact, sstart, send = scene[8], scene[9], scene[10], scene[11], scene[12], scene[13], scene[14]
+    ahull, ahull_n, ahull_r, acrho, abox = scene[21], scene[22], scene[23], scene[30], scene[31]
+    plain = scene[24] == 0.0 and margin == 0.0
     n_slabs = edges.shape[0] - 1
     n_slots = sact.shape[0]
     buf = _buffers(_width(scene))
+    ep, sp = buf[11], buf[4]
     cand = np.empty(n_slots, dtype=np.int64)
     gbox = np.empty(4)
     g0 = groups[g]
@@ -478,6 +602,8 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
             p = order[gi]
             if not evalid[p, k]:
                 continue
+            if not pairs and first[p] < edges[k]:
+                continue
             for c in range(n_cand):
                 j = cand[c]
                 act = sact[j]
@@ -496,13 +622,20 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
                 if not _aabb_overlap(eaabb[p, k], saabb[j, k]):
                     continue
                 gap = bound_gap(ebound[p, k], ecore[p], 4, 0.0, erho[p], buf[10],
-                                sbound[j, k], scene[15][act], scene[16][act], scene[17][act],
-                                scene[24][act], srect[j, k]) - 2.0 * margin
+                                sbound[j, k], ahull[act], ahull_n[act], ahull_r[act], acrho[act],
+                                srect[j, k]) - 2.0 * margin
                 if gap > 0.0:
                     continue
-                hit, degen = _first_contact(scene, p, j, a, min(b, cutoff), ebound[p, k], sbound[j, k], srate[j, k],
-                                            margin, tol, tol_min, buf)
-                degenerate[p] += degen
+                end = min(b, cutoff)
+                settled = False
+                if plain and abox[act, 0] > 0.0 and a < end:
+                    hit, a, settled = _first_contact_box(emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho,
+                                                         abox, act, p, j, a, end, ebound[p, k], sbound[j, k], tol,
+                                                         ep, sp)
+                if not settled:
+                    hit, degen = _first_contact(scene, p, j, a, end, ebound[p, k], sbound[j, k], srate[j, k],
+                                                margin, tol, tol_min, buf)
+                    degenerate[p] += degen
                 if hit > cutoff:
                     hit = INF
                 if hit < INF:
@@ -532,112 +665,124 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
     swept-region separation and ``c(mid) - V w / 2`` (clearance cannot shrink faster than the relative
     speed bound V); the upper bound is the best exact clearance found so far. Plans with a contact get 0.
     """
-    ecore, erho, estart, eend = scene[1], scene[2], scene[3], scene[4]
-    sact, sstart, send = scene[6], scene[7], scene[8]
+    ecore, erho, estart, eend = scene[4], scene[5], scene[6], scene[7]
+    sact, sstart, send = scene[12], scene[13], scene[14]
+    ahull, ahull_n, ahull_r, acrho = scene[21], scene[22], scene[23], scene[30]
     n_slabs = edges.shape[0] - 1
     n_slots = sact.shape[0]
     buf = _buffers(_width(scene))
     lo_stack = np.empty(STACK)
     hi_stack = np.empty(STACK)
+    n_cand_max = n_slabs * n_slots
+    cand_k = np.empty(n_cand_max, dtype=np.int64)
+    cand_j = np.empty(n_cand_max, dtype=np.int64)
+    cand_lb = np.empty(n_cand_max)
     for gi in range(groups[g], groups[g + 1]):
         p = order[gi]
         if first[p] < INF:
             clear[p] = 0.0
             continue
-        best = cap
+        # candidates (slab, slot) with their AABB-distance lower bound, nearest first: the best
+        # clearance found early prunes most of the rest
+        n_cand = 0
         for k in range(n_slabs):
             if not evalid[p, k]:
                 continue
             for j in range(n_slots):
                 if not svalid[j, k]:
                     continue
-                # AABB distance (both boxes include the margin) as a first lower bound
                 dx = max(0.0, max(saabb[j, k, 0] - eaabb[p, k, 1], eaabb[p, k, 0] - saabb[j, k, 1]))
                 dy = max(0.0, max(saabb[j, k, 2] - eaabb[p, k, 3], eaabb[p, k, 2] - saabb[j, k, 3]))
-                if dx * dx + dy * dy >= best * best:
+                lb = math.sqrt(dx * dx + dy * dy)
+                if lb < cap:
+                    cand_k[n_cand] = k
+                    cand_j[n_cand] = j
+                    cand_lb[n_cand] = lb
+                    n_cand += 1
+        ranked = np.argsort(cand_lb[:n_cand])
+        best = cap
+        for r in range(n_cand):
+            c = ranked[r]
+            if cand_lb[c] >= best - 0.01:
+                break
+            k = cand_k[c]
+            j = cand_j[c]
+            act = sact[j]
+            lower = bound_gap(ebound[p, k], ecore[p], 4, 0.0, erho[p], buf[10],
+                              sbound[j, k], ahull[act], ahull_n[act], ahull_r[act], acrho[act],
+                              srect[j, k]) - 2.0 * margin
+            if lower >= best - 0.01:
+                continue
+            a = max(edges[k], estart[p], sstart[j])
+            b = min(edges[k + 1], eend[p], send[j])
+            if a > b:
+                continue
+            speed = INF
+            if sbound[j, k, 7] < 0.5 and ebound[p, k, 7] < 0.5:
+                speed = (relative_speed_bound(ebound[p, k], sbound[j, k])
+                         + ebound[p, k, 12] * erho[p] + sbound[j, k, 12] * acrho[act] + srate[j, k])
+            top = 0
+            lo_stack[0] = a
+            hi_stack[0] = b
+            while top >= 0:
+                lo = lo_stack[top]
+                hi = hi_stack[top]
+                top -= 1
+                mid = 0.5 * (lo + hi)
+                value, _, _ = clearance_at(scene, p, j, mid, margin, True, buf)
+                value = max(value, 0.0)
+                if value < best:
+                    best = value
+                bound_low = value - speed * 0.5 * (hi - lo) if speed < INF else -INF
+                if bound_low >= best - 0.01 or hi - lo < 1e-9:
                     continue
-                act = sact[j]
-                lower = bound_gap(ebound[p, k], ecore[p], 4, 0.0, erho[p], buf[10],
-                                  sbound[j, k], scene[15][act], scene[16][act], scene[17][act],
-                                  scene[24][act], srect[j, k]) - 2.0 * margin
-                if lower >= best:
-                    continue
-                a = max(edges[k], estart[p], sstart[j])
-                b = min(edges[k + 1], eend[p], send[j])
-                if a > b:
-                    continue
-                speed = INF
-                if sbound[j, k, 7] < 0.5 and ebound[p, k, 7] < 0.5:
-                    speed = (relative_speed_bound(ebound[p, k], sbound[j, k])
-                             + ebound[p, k, 12] * erho[p] + sbound[j, k, 12] * scene[24][act] + srate[j, k])
-                top = 0
-                lo_stack[0] = a
-                hi_stack[0] = b
-                while top >= 0:
-                    lo = lo_stack[top]
-                    hi = hi_stack[top]
-                    top -= 1
-                    mid = 0.5 * (lo + hi)
-                    value, _, _ = _clearance_at(scene, p, j, mid, margin, True, buf)
-                    value = max(value, 0.0)
-                    if value < best:
-                        best = value
-                    bound_low = value - speed * 0.5 * (hi - lo) if speed < INF else -INF
-                    if bound_low >= best - 0.01 or hi - lo < 1e-9:
-                        continue
-                    gap, _ = _interval_gap(scene, p, j, lo, hi, margin, buf)
+                if speed == INF:
+                    gap, _ = interval_gap(scene, p, j, lo, hi, margin, buf)
                     if gap >= best - 0.01:
                         continue
-                    if top + 2 >= STACK:
-                        continue
-                    top += 1
-                    lo_stack[top] = mid
-                    hi_stack[top] = hi
-                    top += 1
-                    lo_stack[top] = lo
-                    hi_stack[top] = mid
+                if top + 2 >= STACK:
+                    continue
+                top += 1
+                lo_stack[top] = mid
+                hi_stack[top] = hi
+                top += 1
+                lo_stack[top] = lo
+                hi_stack[top] = mid
         clear[p] = best if best < cap else INF
 
 
 # -- entry points: serial (nogil, for callers with their own threads) and parallel over plan groups ------
+BOUND_CHUNK = 32
+
+
 @njit(cache=True, nogil=True)
 def slab_bounds_serial(scene, edges, margin, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Per mover and slab: bounds, swept AABBs, confidence rectangles; returns undefined-heading count."""
-    width = _width(scene)
-    n_slabs = edges.shape[0] - 1
-    for p in range(scene[1].shape[0]):
-        for k in range(n_slabs):
-            _plan_slab_bound(scene, p, k, edges, margin, width, ebound, eaabb, evalid)
-    count = 0
-    for j in range(scene[6].shape[0]):
-        for k in range(n_slabs):
-            count += _slot_slab_bound(scene, j, k, edges, margin, width, sbound, saabb, srect, srate, svalid)
-    return count
+    _plan_slab_bounds(scene, 0, scene[4].shape[0], edges, margin, ebound, eaabb, evalid)
+    return _slot_slab_bounds(scene, 0, scene[12].shape[0], edges, margin, sbound, saabb, srect, srate, svalid)
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def slab_bounds_parallel(scene, edges, margin, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Parallel twin of :func:`slab_bounds_serial`."""
+    """Parallel twin of :func:`slab_bounds_serial` (prange over chunks of movers)."""
     # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
-    (e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11,) = scene[0]
-    (s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11,) = scene[5]
-    ecore, erho, estart, eend = scene[1], scene[2], scene[3], scene[4]
-    sact, sstart, send, sactive = scene[6], scene[7], scene[8], scene[9]
-    pstart, vstart, prad, verts, arho = scene[10], scene[11], scene[12], scene[13], scene[14]
-    ahull, ahull_n, ahull_r, kappa, ls = scene[15], scene[16], scene[17], scene[18], scene[19]
-    lsdeg, wsc, hasconf, aframe, acrho = scene[20], scene[21], scene[22], scene[23], scene[24]
-    width = _width(scene)
-    n_slabs = edges.shape[0] - 1
-    n_plans = ecore.shape[0]
-    n_slots = sact.shape[0]
-    for idx in prange(n_plans * n_slabs):
-        sc = ((e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11), ecore, erho, estart, eend, (s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11), sact, sstart, send, sactive, pstart, vstart, prad, verts, arho, ahull, ahull_n, ahull_r, kappa, ls, lsdeg, wsc, hasconf, aframe, acrho)
-        _plan_slab_bound(sc, idx // n_slabs, idx % n_slabs, edges, margin, width, ebound, eaabb, evalid)
-    counts = np.zeros(n_slots * n_slabs, dtype=np.int64)
-    for idx in prange(n_slots * n_slabs):
-        sc = ((e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11), ecore, erho, estart, eend, (s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11), sact, sstart, send, sactive, pstart, vstart, prad, verts, arho, ahull, ahull_n, ahull_r, kappa, ls, lsdeg, wsc, hasconf, aframe, acrho)
-        counts[idx] = _slot_slab_bound(sc, idx // n_slabs, idx % n_slabs, edges, margin, width,
-                                       sbound, saabb, srect, srate, svalid)
+    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
+    n_plans = a4.shape[0]
+    n_slots = a12.shape[0]
+    n_pc = (n_plans + BOUND_CHUNK - 1) // BOUND_CHUNK
+    n_sc = (n_slots + BOUND_CHUNK - 1) // BOUND_CHUNK
+    counts = np.zeros(n_pc + n_sc, dtype=np.int64)
+    for c in prange(n_pc + n_sc):
+        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+               a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        if c < n_pc:
+            _plan_slab_bounds(sc1, c * BOUND_CHUNK, min(n_plans, (c + 1) * BOUND_CHUNK), edges, margin,
+                              ebound, eaabb, evalid)
+        else:
+            i = c - n_pc
+            counts[c] = _slot_slab_bounds(sc1, i * BOUND_CHUNK, min(n_slots, (i + 1) * BOUND_CHUNK), edges, margin,
+                                          sbound, saabb, srect, srate, svalid)
     return counts.sum()
 
 
@@ -661,17 +806,12 @@ def contact_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
     first, first_actor, first_mode, pair_first, mode_first, degenerate,
 ):
     """Parallel twin of :func:`contact_serial` (prange over plan groups)."""
-    # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
-    (e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11,) = scene[0]
-    (s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11,) = scene[5]
-    ecore, erho, estart, eend = scene[1], scene[2], scene[3], scene[4]
-    sact, sstart, send, sactive = scene[6], scene[7], scene[8], scene[9]
-    pstart, vstart, prad, verts, arho = scene[10], scene[11], scene[12], scene[13], scene[14]
-    ahull, ahull_n, ahull_r, kappa, ls = scene[15], scene[16], scene[17], scene[18], scene[19]
-    lsdeg, wsc, hasconf, aframe, acrho = scene[20], scene[21], scene[22], scene[23], scene[24]
+    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
     for g in prange(groups.shape[0] - 1):
-        sc = ((e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11), ecore, erho, estart, eend, (s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11), sact, sstart, send, sactive, pstart, vstart, prad, verts, arho, ahull, ahull_n, ahull_r, kappa, ls, lsdeg, wsc, hasconf, aframe, acrho)
-        _contact_group(sc, g, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
+        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+              a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        _contact_group(sc1, g, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
                        ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid,
                        first, first_actor, first_mode, pair_first, mode_first, degenerate)
 
@@ -691,15 +831,10 @@ def clearance_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - co
     scene, edges, groups, order, margin, cap, first, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, clear,
 ):
     """Parallel twin of :func:`clearance_serial`."""
-    # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
-    (e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11,) = scene[0]
-    (s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11,) = scene[5]
-    ecore, erho, estart, eend = scene[1], scene[2], scene[3], scene[4]
-    sact, sstart, send, sactive = scene[6], scene[7], scene[8], scene[9]
-    pstart, vstart, prad, verts, arho = scene[10], scene[11], scene[12], scene[13], scene[14]
-    ahull, ahull_n, ahull_r, kappa, ls = scene[15], scene[16], scene[17], scene[18], scene[19]
-    lsdeg, wsc, hasconf, aframe, acrho = scene[20], scene[21], scene[22], scene[23], scene[24]
+    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
     for g in prange(groups.shape[0] - 1):
-        sc = ((e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11), ecore, erho, estart, eend, (s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11), sact, sstart, send, sactive, pstart, vstart, prad, verts, arho, ahull, ahull_n, ahull_r, kappa, ls, lsdeg, wsc, hasconf, aframe, acrho)
-        _clearance_group(sc, g, edges, groups, order, margin, cap, first,
+        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+              a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        _clearance_group(sc1, g, edges, groups, order, margin, cap, first,
                          ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, clear)

@@ -268,3 +268,86 @@ def convex_hull(pts: NDArrayFloat, m: int, out: NDArrayFloat) -> int:  # pragma:
         if pts[current, 0] == pts[start, 0] and pts[current, 1] == pts[start, 1]:
             break
     return count
+
+
+@njit(cache=True, nogil=True, inline="always")
+def box_gap(
+    ax: float, ay: float, ac: float, as_: float, ah: float, aw: float,
+    bx: float, by: float, bc: float, bs: float, bh: float, bw: float,
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """Separating-axis gap of two rectangles and its axis, oriented from a towards b.
+
+    Each rectangle: centre (x, y), axes ``u = (c, s)``, ``v = (-s, c)``, half sizes h (along u) and w (along
+    v). Exact for rectangles: > 0 separated (and a lower bound on their distance), <= 0 overlapping.
+    """
+    dx = bx - ax
+    dy = by - ay
+    cuu = abs(ac * bc + as_ * bs)
+    cuv = abs(as_ * bc - ac * bs)
+    best = -math.inf
+    ex = 1.0
+    ey = 0.0
+    d = dx * ac + dy * as_
+    gap = abs(d) - (ah + bh * cuu + bw * cuv)
+    if gap > best:
+        best = gap
+        sign = 1.0 if d >= 0.0 else -1.0
+        ex = sign * ac
+        ey = sign * as_
+    d = -dx * as_ + dy * ac
+    gap = abs(d) - (aw + bh * cuv + bw * cuu)
+    if gap > best:
+        best = gap
+        sign = 1.0 if d >= 0.0 else -1.0
+        ex = -sign * as_
+        ey = sign * ac
+    d = dx * bc + dy * bs
+    gap = abs(d) - (bh + ah * cuu + aw * cuv)
+    if gap > best:
+        best = gap
+        sign = 1.0 if d >= 0.0 else -1.0
+        ex = sign * bc
+        ey = sign * bs
+    d = -dx * bs + dy * bc
+    gap = abs(d) - (bw + ah * cuv + aw * cuu)
+    if gap > best:
+        best = gap
+        sign = 1.0 if d >= 0.0 else -1.0
+        ex = -sign * bs
+        ey = sign * bc
+    return best, ex, ey
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _point_rect_distance(px: float, py: float, cx: float, cy: float, c: float, s: float, h: float, w: float) -> float:
+    dx = px - cx
+    dy = py - cy
+    u = abs(dx * c + dy * s) - h
+    v = abs(-dx * s + dy * c) - w
+    return math.hypot(max(u, 0.0), max(v, 0.0))
+
+
+@njit(cache=True, nogil=True)
+def box_distance(
+    ax: float, ay: float, ac: float, as_: float, ah: float, aw: float,
+    bx: float, by: float, bc: float, bs: float, bh: float, bw: float,
+) -> float:  # pragma: no cover - compiled
+    """Exact Euclidean distance between two rectangles (0 if they overlap); arguments as in :func:`box_gap`.
+
+    Disjoint convex polygons are closest at a vertex of one of them, so the distance is the smallest
+    corner-to-rectangle distance over the eight corners.
+    """
+    gap, _, _ = box_gap(ax, ay, ac, as_, ah, aw, bx, by, bc, bs, bh, bw)
+    if gap <= 0.0:
+        return 0.0
+    best = math.inf
+    for k in range(4):
+        su = 1.0 if k == 0 or k == 3 else -1.0
+        sv = 1.0 if k < 2 else -1.0
+        px = ax + su * ah * ac - sv * aw * as_
+        py = ay + su * ah * as_ + sv * aw * ac
+        best = min(best, _point_rect_distance(px, py, bx, by, bc, bs, bh, bw))
+        px = bx + su * bh * bc - sv * bw * bs
+        py = by + su * bh * bs + sv * bw * bc
+        best = min(best, _point_rect_distance(px, py, ax, ay, ac, as_, ah, aw))
+    return best

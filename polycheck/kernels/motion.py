@@ -1,16 +1,18 @@
 """Motion kernels: poses at an instant and conservative bounds of motion over a time interval.
 
-A *mover table* describes N trajectories of either kind, as a tuple of arrays (see ``MoverTable`` in
-:mod:`polycheck.checking`):
+A *mover table* describes N trajectories of either kind in four arrays (built by :func:`pack_movers`):
 
-``(kind, coef, deg, T, t0, vcoef, wnum, wden, wdeg, wt, wp, wc)``
+- ``mi (N, 4)`` int64: kind (0 polynomial, 1 waypoints), effective degree ``deg``, heading-rate degree
+  ``wdeg`` (``2 deg - 1``; -1 when constant), waypoint count;
+- ``mf (N, 2)`` float64: horizon ``T`` and time shift ``t0`` (``tau = (t - t0) / T``);
+- ``mc (N, 10 D)`` float64 polynomial data, D = coefficients per component: at ``c D`` (c < 4) the power
+  coefficients of [x, y, s, c] over tau; at ``4 D + c D`` (c < 2) d/dtau of x, y; at ``6 D`` the
+  heading-rate numerator ``c s' - s c'`` and at ``8 D`` the denominator ``s^2 + c^2`` (2 D each);
+- ``mw (N, K, 6)`` float64 waypoints [t (prediction clock), x, y, yaw unwrapped, cos yaw, sin yaw], linear
+  in between (the stored cos/sin save the trigonometry at the waypoints themselves).
 
-- ``kind (N,)``: 0 polynomial, 1 waypoints;
-- polynomial rows: ``coef (N, 4, D)`` power coefficients over ``tau = (t - t0) / T`` of [x, y, s, c] with
-  effective degree ``deg (N,)``; ``vcoef (N, 2, D)`` d/dtau of x, y; ``wnum, wden (N, 2D)`` the heading-rate
-  numerator ``c s' - s c'`` and denominator ``s^2 + c^2`` (d/dtau, degree ``wdeg``);
-- waypoint rows: ``wt (N, K)`` times (prediction clock), ``wp (N, K, 3)`` [x, y, yaw unwrapped], ``wc (N,)``
-  counts; linear in between.
+(Kernels take these arrays one by one: numba increfs every array of a nested tuple it unpacks, which
+costs tens of nanoseconds per call in the hot loops.)
 
 A *bound* of a mover over ``[a, b]`` (``BOUND_SIZE`` floats) is a region that contains the mover's
 reference point at every instant of the interval together with the heading information needed to grow a
@@ -26,7 +28,9 @@ Why it is conservative: the reference point lies in the convex hull of the Berns
 (x, y) over the interval (waypoints: of the polyline's points), hence in its box along any axes; the
 heading lies within ``h`` of the reference because every Bernstein control point of (s, c) does (the
 curve lies in their convex hull, and the angular range of a convex set that excludes the origin is that of
-its vertices); a body point ``q`` then lies within ``2 |q| sin(h / 2)`` of ``R(theta_ref) q``.
+its vertices); a body point ``q`` then lies within ``2 |q| sin(h / 2)`` of ``R(theta_ref) q``. Velocities
+and the heading rate ``(c s' - s c') / (s^2 + c^2)`` are bounded by the Bernstein control points of their
+polynomials (the numerator's largest magnitude over the denominator's smallest value).
 """
 
 from __future__ import annotations
@@ -54,46 +58,48 @@ BINOM = _binomials()
 
 
 @njit(cache=True, nogil=True)
-def to_bernstein(coef: NDArrayFloat, deg: int, ta: float, tb: float, work: NDArrayFloat, out: NDArrayFloat) -> None:  # pragma: no cover - compiled
-    """Bernstein control points on ``[ta, tb]`` (normalised time) of ``sum_n coef[n] tau^n``, degree ``deg``.
+def to_bernstein(
+    src: NDArrayFloat, j: int, off: int, deg: int, ta: float, tb: float, work: NDArrayFloat, row: int
+) -> None:  # pragma: no cover - compiled
+    """Bernstein control points on ``[ta, tb]`` (normalised time) of ``sum_n src[j, off + n] tau^n``.
 
-    ``work`` and ``out`` need ``deg + 1`` entries.
+    Degree ``deg``; the result goes to ``work[row, :deg + 1]``; ``work[7]`` is scratch.
     """
     h = tb - ta
     hj = 1.0
-    for j in range(deg + 1):
+    for k in range(deg + 1):
         acc = 0.0
         p = 1.0
-        for n in range(j, deg + 1):
-            acc += BINOM[n, j] * coef[n] * p
+        for n in range(k, deg + 1):
+            acc += BINOM[n, k] * src[j, off + n] * p
             p *= ta
-        work[j] = acc * hj
+        work[7, k] = acc * hj
         hj *= h
     for i in range(deg + 1):
         acc = 0.0
-        for j in range(i + 1):
-            acc += BINOM[i, j] / BINOM[deg, j] * work[j]
-        out[i] = acc
+        for k in range(i + 1):
+            acc += BINOM[i, k] / BINOM[deg, k] * work[7, k]
+        work[row, i] = acc
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _horner(coef: NDArrayFloat, deg: int, tau: float) -> float:
+def _horner(mc: NDArrayFloat, j: int, off: int, deg: int, tau: float) -> float:
     acc = 0.0
     for n in range(deg, -1, -1):
-        acc = acc * tau + coef[n]
+        acc = acc * tau + mc[j, off + n]
     return acc
 
 
 @njit(cache=True, nogil=True)
-def _waypoint_segment(wt: NDArrayFloat, count: int, t: float) -> int:  # pragma: no cover - compiled
-    """Index i of the segment [wt[i], wt[i+1]] that contains t (clamped to the valid range)."""
+def waypoint_segment(mw: NDArrayFloat, j: int, count: int, t: float) -> int:  # pragma: no cover - compiled
+    """Index i of the segment [t_i, t_{i+1}] of mover j that contains t (clamped to the valid range)."""
     if count <= 1:
         return 0
     lo = 0
     hi = count - 2
     while lo < hi:
         mid = (lo + hi + 1) // 2
-        if wt[mid] <= t:
+        if mw[j, mid, 0] <= t:
             lo = mid
         else:
             hi = mid - 1
@@ -101,18 +107,18 @@ def _waypoint_segment(wt: NDArrayFloat, count: int, t: float) -> int:  # pragma:
 
 
 @njit(cache=True, nogil=True)
-def mover_pose(mv, j: int, t: float, out: NDArrayFloat) -> bool:  # type: ignore[no-untyped-def]  # pragma: no cover
+def mover_pose(mi, mf, mc, mw, j: int, t: float, out: NDArrayFloat) -> bool:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Pose of mover ``j`` at ``t`` into ``out[:4] = (x, y, cos, sin)``; False if the heading is undefined
     (``|(s, c)| < 1e-9``; out then holds heading 0)."""
-    kind, coef, deg, T, t0, _, _, _, _, wt, wp, wc = mv
-    if kind[j] == 0:
-        tau = (t - t0[j]) / T[j]
-        d = deg[j]
-        x = _horner(coef[j, 0], d, tau)
-        y = _horner(coef[j, 1], d, tau)
-        s = _horner(coef[j, 2], d, tau)
-        c = _horner(coef[j, 3], d, tau)
-        norm = math.hypot(s, c)
+    if mi[j, 0] == 0:
+        size = mc.shape[1] // 10
+        tau = (t - mf[j, 1]) / mf[j, 0]
+        d = mi[j, 1]
+        x = _horner(mc, j, 0, d, tau)
+        y = _horner(mc, j, size, d, tau)
+        s = _horner(mc, j, 2 * size, d, tau)
+        c = _horner(mc, j, 3 * size, d, tau)
+        norm = math.sqrt(s * s + c * c)
         out[0] = x
         out[1] = y
         if norm < 1e-9:
@@ -122,48 +128,63 @@ def mover_pose(mv, j: int, t: float, out: NDArrayFloat) -> bool:  # type: ignore
         out[2] = c / norm
         out[3] = s / norm
         return True
-    count = wc[j]
-    i = _waypoint_segment(wt[j], count, t)
+    count = mi[j, 3]
     if count == 1:
-        theta = wp[j, 0, 2]
-        out[0] = wp[j, 0, 0]
-        out[1] = wp[j, 0, 1]
-    else:
-        span = wt[j, i + 1] - wt[j, i]
-        f = (t - wt[j, i]) / span
-        f = min(1.0, max(0.0, f))
-        out[0] = wp[j, i, 0] + f * (wp[j, i + 1, 0] - wp[j, i, 0])
-        out[1] = wp[j, i, 1] + f * (wp[j, i + 1, 1] - wp[j, i, 1])
-        theta = wp[j, i, 2] + f * (wp[j, i + 1, 2] - wp[j, i, 2])
+        out[0] = mw[j, 0, 1]
+        out[1] = mw[j, 0, 2]
+        out[2] = mw[j, 0, 4]
+        out[3] = mw[j, 0, 5]
+        return True
+    return waypoint_pose(mw, j, waypoint_segment(mw, j, count, t), t, out)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def waypoint_pose(mw: NDArrayFloat, j: int, i: int, t: float, out: NDArrayFloat) -> bool:
+    """Pose of waypoint mover j at t on segment i (linear position and heading) into ``out``."""
+    f = (t - mw[j, i, 0]) / (mw[j, i + 1, 0] - mw[j, i, 0])
+    if f <= 0.0:
+        out[0] = mw[j, i, 1]
+        out[1] = mw[j, i, 2]
+        out[2] = mw[j, i, 4]
+        out[3] = mw[j, i, 5]
+        return True
+    if f >= 1.0:
+        out[0] = mw[j, i + 1, 1]
+        out[1] = mw[j, i + 1, 2]
+        out[2] = mw[j, i + 1, 4]
+        out[3] = mw[j, i + 1, 5]
+        return True
+    out[0] = mw[j, i, 1] + f * (mw[j, i + 1, 1] - mw[j, i, 1])
+    out[1] = mw[j, i, 2] + f * (mw[j, i + 1, 2] - mw[j, i, 2])
+    theta = mw[j, i, 3] + f * (mw[j, i + 1, 3] - mw[j, i, 3])
     out[2] = math.cos(theta)
     out[3] = math.sin(theta)
     return True
 
 
 @njit(cache=True, nogil=True)
-def mover_bound(mv, j: int, a: float, b: float, work: NDArrayFloat, out: NDArrayFloat) -> bool:  # type: ignore[no-untyped-def]  # pragma: no cover
+def mover_bound(mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, out: NDArrayFloat) -> bool:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Bound of mover ``j`` over ``[a, b]`` into ``out`` (see the module docstring).
 
     ``work`` is scratch of shape ``(8, >= 2 D + 2)``. Returns False when the heading is undefined somewhere
     in the interval (the Bernstein hull of (s, c) contains the origin).
     """
-    kind, coef, deg, T, t0, vcoef, wnum, wden, wdeg, wt, wp, wc = mv
-    if kind[j] == 0:
-        Tj = T[j]
-        ta = (a - t0[j]) / Tj
-        tb = (b - t0[j]) / Tj
-        d = deg[j]
-        scratch = work[7]
-        to_bernstein(coef[j, 0], d, ta, tb, scratch, work[0])
-        to_bernstein(coef[j, 1], d, ta, tb, scratch, work[1])
-        to_bernstein(coef[j, 2], d, ta, tb, scratch, work[2])
-        to_bernstein(coef[j, 3], d, ta, tb, scratch, work[3])
+    if mi[j, 0] == 0:
+        size = mc.shape[1] // 10
+        Tj = mf[j, 0]
+        ta = (a - mf[j, 1]) / Tj
+        tb = (b - mf[j, 1]) / Tj
+        d = mi[j, 1]
+        to_bernstein(mc, j, 0, d, ta, tb, work, 0)
+        to_bernstein(mc, j, size, d, ta, tb, work, 1)
+        to_bernstein(mc, j, 2 * size, d, ta, tb, work, 2)
+        to_bernstein(mc, j, 3 * size, d, ta, tb, work, 3)
         sx = 0.0
         cx = 0.0
         for i in range(d + 1):
             sx += work[2, i]
             cx += work[3, i]
-        norm = math.hypot(sx, cx)
+        norm = math.sqrt(sx * sx + cx * cx)
         defined = norm > 0.0
         cr = 1.0
         sr = 0.0
@@ -185,14 +206,13 @@ def mover_bound(mv, j: int, a: float, b: float, work: NDArrayFloat, out: NDArray
             else:  # wide but possibly defined: exact angular span of the control points
                 lo = math.inf
                 hi = -math.inf
-                for i in range(d + 1):
-                    ang = math.atan2(cr * work[2, i] - sr * work[3, i], cr * work[3, i] + sr * work[2, i])
-                    lo = min(lo, ang)
-                    hi = max(hi, ang)
                 zero = False
                 for i in range(d + 1):
                     if work[2, i] == 0.0 and work[3, i] == 0.0:
                         zero = True
+                    ang = math.atan2(cr * work[2, i] - sr * work[3, i], cr * work[3, i] + sr * work[2, i])
+                    lo = min(lo, ang)
+                    hi = max(hi, ang)
                 if hi - lo < math.pi - 1e-9 and not zero:
                     defined = True
                     mid = 0.5 * (hi + lo)
@@ -215,14 +235,13 @@ def mover_bound(mv, j: int, a: float, b: float, work: NDArrayFloat, out: NDArray
             umax = max(umax, pu)
             vmin = min(vmin, pv)
             vmax = max(vmax, pv)
-        # velocity box and heading-rate bound (d/dt = d/dtau / T)
         vxmin = 0.0
         vxmax = 0.0
         vymin = 0.0
         vymax = 0.0
         if d >= 1:
-            to_bernstein(vcoef[j, 0], d - 1, ta, tb, scratch, work[4])
-            to_bernstein(vcoef[j, 1], d - 1, ta, tb, scratch, work[5])
+            to_bernstein(mc, j, 4 * size, d - 1, ta, tb, work, 4)
+            to_bernstein(mc, j, 5 * size, d - 1, ta, tb, work, 5)
             vxmin = math.inf
             vxmax = -math.inf
             vymin = math.inf
@@ -233,10 +252,10 @@ def mover_bound(mv, j: int, a: float, b: float, work: NDArrayFloat, out: NDArray
                 vymin = min(vymin, work[5, i] / Tj)
                 vymax = max(vymax, work[5, i] / Tj)
         omega = 0.0
-        wd = wdeg[j]
+        wd = mi[j, 2]
         if wd >= 0 and d >= 1:
-            to_bernstein(wnum[j], wd, ta, tb, scratch, work[4])
-            to_bernstein(wden[j], wd + 1, ta, tb, scratch, work[5])
+            to_bernstein(mc, j, 6 * size, wd, ta, tb, work, 4)
+            to_bernstein(mc, j, 8 * size, wd + 1, ta, tb, work, 5)
             nmax = 0.0
             for i in range(wd + 1):
                 nmax = max(nmax, abs(work[4, i]))
@@ -260,48 +279,44 @@ def mover_bound(mv, j: int, a: float, b: float, work: NDArrayFloat, out: NDArray
         return defined
 
     # waypoints: the path is the polyline through pose(a), the waypoints inside, pose(b)
-    count = wc[j]
-    row_t = wt[j]
-    row_p = wp[j]
+    count = mi[j, 3]
     if count == 1:
-        out[0] = row_p[0, 0]
-        out[1] = row_p[0, 1]
+        out[0] = mw[j, 0, 1]
+        out[1] = mw[j, 0, 2]
         out[2] = 0.0
         out[3] = 0.0
-        out[4] = math.cos(row_p[0, 2])
-        out[5] = math.sin(row_p[0, 2])
-        out[6] = 0.0
-        out[7] = 0.0
-        for k in range(8, 13):
+        out[4] = mw[j, 0, 4]
+        out[5] = mw[j, 0, 5]
+        for k in range(6, 13):
             out[k] = 0.0
         return True
-    i0 = _waypoint_segment(row_t, count, a)
-    i1 = _waypoint_segment(row_t, count, b)
-    fa = min(1.0, max(0.0, (a - row_t[i0]) / (row_t[i0 + 1] - row_t[i0])))
-    fb = min(1.0, max(0.0, (b - row_t[i1]) / (row_t[i1 + 1] - row_t[i1])))
-    tha = row_p[i0, 2] + fa * (row_p[i0 + 1, 2] - row_p[i0, 2])
-    thb = row_p[i1, 2] + fb * (row_p[i1 + 1, 2] - row_p[i1, 2])
+    i0 = waypoint_segment(mw, j, count, a)
+    i1 = waypoint_segment(mw, j, count, b)
+    fa = min(1.0, max(0.0, (a - mw[j, i0, 0]) / (mw[j, i0 + 1, 0] - mw[j, i0, 0])))
+    fb = min(1.0, max(0.0, (b - mw[j, i1, 0]) / (mw[j, i1 + 1, 0] - mw[j, i1, 0])))
+    tha = mw[j, i0, 3] + fa * (mw[j, i0 + 1, 3] - mw[j, i0, 3])
+    thb = mw[j, i1, 3] + fb * (mw[j, i1 + 1, 3] - mw[j, i1, 3])
     lo = min(tha, thb)
     hi = max(tha, thb)
     for i in range(i0 + 1, i1 + 1):
-        lo = min(lo, row_p[i, 2])
-        hi = max(hi, row_p[i, 2])
+        lo = min(lo, mw[j, i, 3])
+        hi = max(hi, mw[j, i, 3])
     mid = 0.5 * (lo + hi)
     cr = math.cos(mid)
     sr = math.sin(mid)
     half = 0.5 * (hi - lo)
     s2 = math.sin(0.5 * min(half, math.pi))
-    xa = row_p[i0, 0] + fa * (row_p[i0 + 1, 0] - row_p[i0, 0])
-    ya = row_p[i0, 1] + fa * (row_p[i0 + 1, 1] - row_p[i0, 1])
-    xb = row_p[i1, 0] + fb * (row_p[i1 + 1, 0] - row_p[i1, 0])
-    yb = row_p[i1, 1] + fb * (row_p[i1 + 1, 1] - row_p[i1, 1])
+    xa = mw[j, i0, 1] + fa * (mw[j, i0 + 1, 1] - mw[j, i0, 1])
+    ya = mw[j, i0, 2] + fa * (mw[j, i0 + 1, 2] - mw[j, i0, 2])
+    xb = mw[j, i1, 1] + fb * (mw[j, i1 + 1, 1] - mw[j, i1, 1])
+    yb = mw[j, i1, 2] + fb * (mw[j, i1 + 1, 2] - mw[j, i1, 2])
     umin = min(xa * cr + ya * sr, xb * cr + yb * sr)
     umax = max(xa * cr + ya * sr, xb * cr + yb * sr)
     vmin = min(-xa * sr + ya * cr, -xb * sr + yb * cr)
     vmax = max(-xa * sr + ya * cr, -xb * sr + yb * cr)
     for i in range(i0 + 1, i1 + 1):
-        pu = row_p[i, 0] * cr + row_p[i, 1] * sr
-        pv = -row_p[i, 0] * sr + row_p[i, 1] * cr
+        pu = mw[j, i, 1] * cr + mw[j, i, 2] * sr
+        pv = -mw[j, i, 1] * sr + mw[j, i, 2] * cr
         umin = min(umin, pu)
         umax = max(umax, pu)
         vmin = min(vmin, pv)
@@ -312,14 +327,14 @@ def mover_bound(mv, j: int, a: float, b: float, work: NDArrayFloat, out: NDArray
     vymax = -math.inf
     omega = 0.0
     for i in range(i0, i1 + 1):
-        dt = row_t[i + 1] - row_t[i]
-        vx = (row_p[i + 1, 0] - row_p[i, 0]) / dt
-        vy = (row_p[i + 1, 1] - row_p[i, 1]) / dt
+        dt = mw[j, i + 1, 0] - mw[j, i, 0]
+        vx = (mw[j, i + 1, 1] - mw[j, i, 1]) / dt
+        vy = (mw[j, i + 1, 2] - mw[j, i, 2]) / dt
         vxmin = min(vxmin, vx)
         vxmax = max(vxmax, vx)
         vymin = min(vymin, vy)
         vymax = max(vymax, vy)
-        omega = max(omega, abs(row_p[i + 1, 2] - row_p[i, 2]) / dt)
+        omega = max(omega, abs(mw[j, i + 1, 3] - mw[j, i, 3]) / dt)
     out[0] = 0.5 * (umin + umax) * cr - 0.5 * (vmin + vmax) * sr
     out[1] = 0.5 * (umin + umax) * sr + 0.5 * (vmin + vmax) * cr
     out[2] = 0.5 * (umax - umin)
@@ -413,6 +428,55 @@ def relative_speed_bound(ba: NDArrayFloat, bb: NDArrayFloat) -> float:  # pragma
     return math.hypot(dx, dy)
 
 
+def pack_movers(
+    kind: NDArrayInt,
+    coef: NDArrayFloat,
+    horizon: NDArrayFloat,
+    t0: NDArrayFloat,
+    wp_times: NDArrayFloat,
+    wp_poses: NDArrayFloat,
+    wp_count: NDArrayInt,
+) -> tuple[NDArrayInt, NDArrayFloat, NDArrayFloat, NDArrayFloat]:
+    """The ``(mi, mf, mc, mw)`` mover table of N rows (see the module docstring).
+
+    Args:
+        kind: ``(N,)`` 0 polynomial, 1 waypoints.
+        coef: ``(N, 4, D)`` power coefficients over tau of [x, y, s, c] (polynomial rows).
+        horizon, t0: ``(N,)`` seconds: ``tau = (t - t0) / horizon``.
+        wp_times: ``(N, K)`` prediction-clock seconds; wp_poses: ``(N, K, 3)`` [x, y, yaw unwrapped];
+            wp_count: ``(N,)`` valid waypoints per row (waypoint rows).
+    """
+    c = np.ascontiguousarray(coef, dtype=np.float64)
+    n_rows, _, size = c.shape
+    deg = effective_degree(c)
+    wnum, wden, wdeg = heading_rate_polynomials(c, deg)
+    mc = np.zeros((n_rows, 10 * size))
+    mc[:, : 4 * size] = c.reshape(n_rows, 4 * size)
+    if size > 1:
+        vel = np.zeros((n_rows, 2, size))
+        vel[:, :, : size - 1] = c[:, :2, 1:] * np.arange(1, size)
+        mc[:, 4 * size : 6 * size] = vel.reshape(n_rows, 2 * size)
+    mc[:, 6 * size : 8 * size] = wnum
+    mc[:, 8 * size : 10 * size] = wden
+    mi = np.zeros((n_rows, 4), dtype=np.int64)
+    mi[:, 0] = kind
+    mi[:, 1] = deg
+    mi[:, 2] = wdeg
+    mi[:, 3] = wp_count
+    mf = np.zeros((n_rows, 2))
+    mf[:, 0] = horizon
+    mf[:, 1] = t0
+    n_points = max(wp_times.shape[-1], 1)
+    mw = np.zeros((n_rows, n_points, 6))
+    mw[:, :, 4] = 1.0
+    if wp_times.shape[-1]:
+        mw[:, :, 0] = wp_times
+        mw[:, :, 1:4] = wp_poses
+        mw[:, :, 4] = np.cos(wp_poses[..., 2])
+        mw[:, :, 5] = np.sin(wp_poses[..., 2])
+    return mi, mf, mc, mw
+
+
 def effective_degree(coef: NDArrayFloat) -> NDArrayInt:
     """``(N,)`` highest power with a non-zero coefficient in any component (padding trimmed)."""
     nonzero = np.abs(coef).max(axis=1) > 0  # (N, D)
@@ -421,25 +485,32 @@ def effective_degree(coef: NDArrayFloat) -> NDArrayInt:
     return np.where(nonzero.any(axis=1), last, 0).astype(np.int64)
 
 
+def _poly_products(a: NDArrayFloat, b: NDArrayFloat) -> NDArrayFloat:
+    """Row-wise polynomial products of ``(N, Da)`` and ``(N, Db)`` coefficient arrays: ``(N, Da + Db - 1)``."""
+    out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1))
+    for i in range(a.shape[1]):
+        out[:, i : i + b.shape[1]] += a[:, i : i + 1] * b
+    return out
+
+
 def heading_rate_polynomials(coef: NDArrayFloat, deg: NDArrayInt) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayInt]:
-    """Numerator ``c s' - s c'`` and denominator ``s^2 + c^2`` (d/dtau) as ``(N, 2 D)`` power coefficients."""
+    """Numerator ``c s' - s c'`` and denominator ``s^2 + c^2`` (d/dtau) as ``(N, 2 D)`` power coefficients.
+
+    Rows are padded with zero high-order coefficients, so the products are exact for every row; the
+    degrees (``wdeg = 2 deg - 1``, -1 for constant headings) let the kernel skip the padding.
+    """
     n_rows, _, size = coef.shape
     width = 2 * size
+    s = coef[:, 2]
+    c = coef[:, 3]
     num = np.zeros((n_rows, width))
     den = np.zeros((n_rows, width))
-    wdeg = np.full(n_rows, -1, dtype=np.int64)
-    for j in range(n_rows):
-        d = int(deg[j])
-        s = coef[j, 2, : d + 1]
-        c = coef[j, 3, : d + 1]
-        if d == 0:
-            den[j, 0] = s[0] ** 2 + c[0] ** 2
-            continue
-        ds = s[1:] * np.arange(1, d + 1)
-        dc = c[1:] * np.arange(1, d + 1)
-        nm = np.convolve(c, ds) - np.convolve(s, dc)  # degree 2d - 1
-        dn = np.convolve(s, s) + np.convolve(c, c)  # degree 2d
-        num[j, : nm.shape[0]] = nm
-        den[j, : dn.shape[0]] = dn
-        wdeg[j] = 2 * d - 1
+    if size > 1:
+        ds = s[:, 1:] * np.arange(1, size)
+        dc = c[:, 1:] * np.arange(1, size)
+        nm = _poly_products(c, ds) - _poly_products(s, dc)
+        num[:, : nm.shape[1]] = nm
+    dn = _poly_products(s, s) + _poly_products(c, c)
+    den[:, : dn.shape[1]] = dn
+    wdeg = np.where(deg > 0, 2 * deg - 1, -1).astype(np.int64)
     return num, den, wdeg

@@ -61,17 +61,19 @@ class WindowSet:
 def window_of(t: NDArrayFloat, poses: NDArrayFloat, horizon: float) -> tuple[NDArrayFloat, NDArrayFloat] | None:
     """The first ``horizon`` seconds of a track, by time: ``(K,)`` times from 0 and ``(K, 3)`` poses.
 
-    None when the track is shorter than ``horizon`` (a tolerance of a quarter of the median step absorbs
-    timestamps that are not exactly uniform, e.g. SinD's 100.1 ms).
+    None when the track is shorter than ``horizon``. A tolerance of a quarter of the smallest step absorbs
+    timestamps that are not exactly uniform (SinD's 100.1 ms steps; the SinD CommonRoad files' 0.5 s steps
+    with a 0.1 s step at each window boundary), so the last time may exceed ``horizon`` slightly; the fit
+    then uses it as its horizon.
     """
     if t.shape[0] < 2:
         return None
-    tol = 0.25 * float(np.median(np.diff(t)))
+    tol = 0.25 * float(np.min(np.diff(t)))
     rel = t - t[0]
     if rel[-1] < horizon - tol:
         return None
     keep = rel <= horizon + tol
-    return np.minimum(rel[keep], horizon), poses[keep]
+    return rel[keep], poses[keep]
 
 
 def window_features(times: NDArrayFloat, poses: NDArrayFloat) -> dict[str, float]:
@@ -121,7 +123,10 @@ def _fit_rows(
         traj, info = fit(times, poses, degree, extent=extent, return_info=True)
         assert isinstance(info, FitInfo)
         rows["refined"].append(float(corner_errors(traj, times, poses, extent).max()))
-        rows["linear"].append(float(corner_errors(info.linear, times, poses, extent).max()))
+        try:
+            rows["linear"].append(float(corner_errors(info.linear, times, poses, extent).max()))
+        except ValueError:  # the plain linear fit's (s, c) passes through the origin: heading undefined
+            rows["linear"].append(float("inf"))
         centre = np.linalg.norm(traj.values(times)[:, :2] - poses[:, :2], axis=-1)
         rows["centroid"].append(float(centre.max()))
     return rows
@@ -348,6 +353,7 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--degrees", default="2,3,4", help="polynomial degrees, comma separated")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNGs (no matplotlib needed)")
     parser.add_argument("--workers", type=int, default=None, help="processes for the fits (default: CPU count)")
+    parser.add_argument("--max-tracks", type=int, default=None, help="use N tracks spread over the data (smoke runs)")
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -355,6 +361,9 @@ def _run(args: argparse.Namespace) -> int:
 
     table = load_tracks(args.data)
     tracks = table.tracks()
+    if args.max_tracks is not None and args.max_tracks < len(tracks):
+        # an even spread over the table (it is sorted by scene), not just the first scene
+        tracks = [tracks[i] for i in np.linspace(0, len(tracks) - 1, args.max_tracks).astype(int)]
     summary = run_study(
         tracks,
         Path(args.out),

@@ -1,0 +1,271 @@
+"""Discrete-time kernels: exact separating-axis tests at given instants (what the peers do).
+
+Poses of every plan and actor slot are evaluated once per instant (per mover, never per pair); instants
+are chunked into slabs of ``CHUNK`` whose exact world AABBs drive a broad phase per plan group, per plan,
+per slot, as in the continuous kernel. Scene layout: :mod:`polycheck.kernels.collide`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from polycheck.kernels.collide import INF, _aabb_overlap, _buffers, _width, conf_rect, pose_clearance
+from polycheck.kernels.geometry import box_gap
+from polycheck.kernels.motion import mover_pose, waypoint_pose
+
+CHUNK = 8
+
+
+@njit(cache=True, nogil=True)
+def _plan_poses(scene, p, times, epose, eok, eaabb, margin):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Poses of plan p at every instant and the AABB (grown by ``margin``) of its box per chunk."""
+    emi, emf, emc, emw = scene[0], scene[1], scene[2], scene[3]
+    ecore, estart, eend = scene[4], scene[6], scene[7]
+    n_t = times.shape[0]
+    seg = 0
+    count = emi[p, 3]
+    for i in range(n_t):
+        t = times[i]
+        eok[p, i] = estart[p] <= t <= eend[p]
+        if not eok[p, i]:
+            continue
+        if emi[p, 0] == 1 and count > 1:  # waypoints: the instants increase, so walk the segments
+            while seg < count - 2 and emw[p, seg + 1, 0] <= t:
+                seg += 1
+            waypoint_pose(emw, p, seg, t, epose[p, i])
+        else:
+            mover_pose(emi, emf, emc, emw, p, t, epose[p, i])
+    for k in range(eaabb.shape[1]):
+        box = eaabb[p, k]
+        box[0] = INF
+        box[1] = -INF
+        box[2] = INF
+        box[3] = -INF
+        for i in range(k * CHUNK, min(n_t, (k + 1) * CHUNK)):
+            if not eok[p, i]:
+                continue
+            x, y, c, s = epose[p, i, 0], epose[p, i, 1], epose[p, i, 2], epose[p, i, 3]
+            for v in range(4):
+                wx = x + c * ecore[p, v, 0] - s * ecore[p, v, 1]
+                wy = y + s * ecore[p, v, 0] + c * ecore[p, v, 1]
+                box[0] = min(box[0], wx - margin)
+                box[1] = max(box[1], wx + margin)
+                box[2] = min(box[2], wy - margin)
+                box[3] = max(box[3], wy + margin)
+
+
+@njit(cache=True, nogil=True)
+def _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Poses, heading flags and confidence rectangles of slot j per instant, and its AABB per chunk."""
+    smi, smf, smc, smw = scene[8], scene[9], scene[10], scene[11]
+    sact, sstart, send, sactive = scene[12], scene[13], scene[14], scene[15]
+    arho = scene[20]
+    n_t = times.shape[0]
+    act = sact[j]
+    rect = np.zeros(4)
+    confident = scene[24] > 0.0 and scene[28][j]
+    seg = 0
+    count = smi[j, 3]
+    for i in range(n_t):
+        t = times[i]
+        sok[j, i] = sactive[j] and sstart[j] <= t <= send[j]
+        if not sok[j, i]:
+            continue
+        if smi[j, 0] == 1 and count > 1:
+            while seg < count - 2 and smw[j, seg + 1, 0] <= t:
+                seg += 1
+            sdefined[j, i] = waypoint_pose(smw, j, seg, t, spose[j, i])
+        else:
+            sdefined[j, i] = mover_pose(smi, smf, smc, smw, j, t, spose[j, i])
+        if confident:
+            conf_rect(scene, j, t, rect)
+            srect[j, i, 0] = rect[0]
+            srect[j, i, 1] = rect[1]
+    ext = arho[act]
+    for k in range(saabb.shape[1]):
+        box = saabb[j, k]
+        box[0] = INF
+        box[1] = -INF
+        box[2] = INF
+        box[3] = -INF
+        for i in range(k * CHUNK, min(n_t, (k + 1) * CHUNK)):
+            if not sok[j, i]:
+                continue
+            # circumscribed disc plus the confidence rectangle: cheap and exact enough for a broad phase
+            grow = ext + margin + math.hypot(srect[j, i, 0], srect[j, i, 1])
+            box[0] = min(box[0], spose[j, i, 0] - grow)
+            box[1] = max(box[1], spose[j, i, 0] + grow)
+            box[2] = min(box[2], spose[j, i, 1] - grow)
+            box[3] = max(box[3], spose[j, i, 1] + grow)
+
+
+@njit(cache=True, nogil=True)
+def _discrete_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    scene, g, times, groups, order, n_modes, margin, pairs, detail, clearance, cap,
+    epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
+    first, first_actor, first_mode, pair_first, mode_first, degenerate, clear,
+):
+    """Earliest contact (and clearance over the instants) of the plans of group g."""
+    sact = scene[12]
+    aframe = scene[29]
+    ecore = scene[4]
+    abox = scene[31]
+    n_t = times.shape[0]
+    n_chunks = eaabb.shape[1]
+    n_slots = sact.shape[0]
+    buf = _buffers(_width(scene))
+    rect = np.zeros(4)
+    cand = np.empty(n_slots, dtype=np.int64)
+    gbox = np.empty(4)
+    g0 = groups[g]
+    g1 = groups[g + 1]
+    best_slot = np.full(g1 - g0, -1, dtype=np.int64)
+    best_clear = np.full(g1 - g0, cap)
+    for k in range(n_chunks):
+        gbox[0] = INF
+        gbox[1] = -INF
+        gbox[2] = INF
+        gbox[3] = -INF
+        live = False
+        for gi in range(g0, g1):
+            p = order[gi]
+            if eaabb[p, k, 0] > eaabb[p, k, 1]:
+                continue
+            if not pairs and first[p] < times[k * CHUNK]:
+                continue
+            live = True
+            gbox[0] = min(gbox[0], eaabb[p, k, 0])
+            gbox[1] = max(gbox[1], eaabb[p, k, 1])
+            gbox[2] = min(gbox[2], eaabb[p, k, 2])
+            gbox[3] = max(gbox[3], eaabb[p, k, 3])
+        if not live:
+            continue
+        if clearance:  # candidates within the best clearance of the group, not just overlapping
+            reach = 0.0
+            for gi in range(g0, g1):
+                reach = max(reach, best_clear[gi - g0])
+            gbox[0] -= reach
+            gbox[1] += reach
+            gbox[2] -= reach
+            gbox[3] += reach
+        n_cand = 0
+        for j in range(n_slots):
+            if saabb[j, k, 0] <= saabb[j, k, 1] and _aabb_overlap(gbox, saabb[j, k]):
+                cand[n_cand] = j
+                n_cand += 1
+        for gi in range(g0, g1):
+            p = order[gi]
+            if eaabb[p, k, 0] > eaabb[p, k, 1]:
+                continue
+            if not pairs and first[p] < times[k * CHUNK]:
+                continue
+            for c in range(n_cand):
+                j = cand[c]
+                act = sact[j]
+                mode = j - act * n_modes
+                # AABB distance lower-bounds the clearance over the chunk
+                dx = max(0.0, max(saabb[j, k, 0] - eaabb[p, k, 1], eaabb[p, k, 0] - saabb[j, k, 1]))
+                dy = max(0.0, max(saabb[j, k, 2] - eaabb[p, k, 3], eaabb[p, k, 2] - saabb[j, k, 3]))
+                overlap = dx == 0.0 and dy == 0.0
+                need_clear = clearance and first[p] == INF and dx * dx + dy * dy < best_clear[gi - g0] ** 2
+                if not overlap and not need_clear:
+                    continue
+                for i in range(k * CHUNK, min(n_t, (k + 1) * CHUNK)):
+                    if not (eok[p, i] and sok[j, i]):
+                        continue
+                    t = times[i]
+                    if not pairs:
+                        cutoff = first[p]
+                    elif detail:
+                        cutoff = mode_first[p, act, mode]
+                    else:
+                        cutoff = pair_first[p, act]
+                    if t > cutoff and not need_clear:
+                        break
+                    ok = sdefined[j, i]
+                    if not ok:
+                        degenerate[p] += 1
+                    if (ok and abox[act, 0] > 0.0 and margin == 0.0 and not need_clear
+                            and srect[j, i, 0] == 0.0 and srect[j, i, 1] == 0.0):
+                        # fast path: rectangle against rectangle, exact separating axes
+                        ex, ey, ec, es = epose[p, i, 0], epose[p, i, 1], epose[p, i, 2], epose[p, i, 3]
+                        off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
+                        value, _, _ = box_gap(ex + ec * off, ey + es * off, ec, es,
+                                              0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]), ecore[p, 0, 1],
+                                              spose[j, i, 0], spose[j, i, 1], spose[j, i, 2], spose[j, i, 3],
+                                              abox[act, 0], abox[act, 1])
+                    else:
+                        rect[0] = srect[j, i, 0]
+                        rect[1] = srect[j, i, 1]
+                        rect[2] = aframe[act, 0]
+                        rect[3] = aframe[act, 1]
+                        value = pose_clearance(scene, p, j, epose[p, i], spose[j, i], ok, rect, margin, need_clear,
+                                               buf)
+                    if value <= 0.0:
+                        best_clear[gi - g0] = 0.0
+                        if t <= cutoff:
+                            if detail and t < mode_first[p, act, mode]:
+                                mode_first[p, act, mode] = t
+                            if t < pair_first[p, act]:
+                                pair_first[p, act] = t
+                            if t < first[p] or (t == first[p] and j < best_slot[gi - g0]):
+                                first[p] = t
+                                best_slot[gi - g0] = j
+                        break
+                    elif need_clear and value < best_clear[gi - g0]:
+                        best_clear[gi - g0] = value
+    for gi in range(g0, g1):
+        p = order[gi]
+        j = best_slot[gi - g0]
+        if j >= 0:
+            first_actor[p] = sact[j]
+            first_mode[p] = j - sact[j] * n_modes
+        if clearance:
+            value = 0.0 if first[p] < INF else best_clear[gi - g0]
+            clear[p] = value if value < cap else INF
+
+
+@njit(cache=True, nogil=True)
+def discrete_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    scene, times, groups, order, n_modes, margin, pairs, detail, clearance, cap,
+    epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
+    first, first_actor, first_mode, pair_first, mode_first, degenerate, clear,
+):
+    """Discrete check at ``times`` (prediction clock), serial (``nogil``: bring your own threads)."""
+    for p in range(scene[4].shape[0]):
+        _plan_poses(scene, p, times, epose, eok, eaabb, margin)
+    for j in range(scene[12].shape[0]):
+        _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin)
+    for g in range(groups.shape[0] - 1):
+        _discrete_group(scene, g, times, groups, order, n_modes, margin, pairs, detail, clearance, cap,
+                        epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
+                        first, first_actor, first_mode, pair_first, mode_first, degenerate, clear)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def discrete_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    scene, times, groups, order, n_modes, margin, pairs, detail, clearance, cap,
+    epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
+    first, first_actor, first_mode, pair_first, mode_first, degenerate, clear,
+):
+    """Parallel twin of :func:`discrete_serial` (prange over movers, then over plan groups)."""
+    # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
+    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
+    for p in prange(a4.shape[0]):
+        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+              a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        _plan_poses(sc1, p, times, epose, eok, eaabb, margin)
+    for j in prange(a12.shape[0]):
+        sc2 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+              a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        _slot_poses(sc2, j, times, spose, sok, sdefined, srect, saabb, margin)
+    for g in prange(groups.shape[0] - 1):
+        sc3 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+              a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        _discrete_group(sc3, g, times, groups, order, n_modes, margin, pairs, detail, clearance, cap,
+                        epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
+                        first, first_actor, first_mode, pair_first, mode_first, degenerate, clear)

@@ -1,0 +1,266 @@
+"""Collision-probability kernel: the Laplace mass of the Minkowski region at grid instants.
+
+At an instant t, the actor (heading at its mean) overlaps the ego iff its centre lies in the Minkowski
+region ``E(t) ⊕ (-R(theta) piece)`` grown by ``piece radius + 2 margin``; its centre is independent
+Laplace(mu_x, b_x) × Laplace(mu_y, b_y) along the scale frame, so the probability is the exact integral of
+:mod:`polycheck.kernels.laplace` over that region (per piece; the largest piece value is used, a lower
+bound for multi-piece shapes). Instants whose mass is provably below ``floor`` count as 0. Scene layout:
+:mod:`polycheck.kernels.collide`.
+
+Pruning (all bounds are upper bounds, so nothing that matters is skipped):
+
+- per slab: the region lies within the ego's slab AABB grown by the actor's bounding radius and
+  ``2 margin``; at a distance ``g`` from every possible mean, ``P <= 2 exp(-g / (sqrt(2) b_max))`` (a point
+  at distance g has ``|x| >= g / sqrt 2`` or ``|y| >= g / sqrt 2``);
+- per instant: the exact probability of the region's bounding box (:func:`laplace_tail_bound`);
+- either bound at or below ``floor`` or below the pair's best value so far skips the work (only the
+  maximum over time is wanted).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from polycheck._typing import NDArrayFloat
+from polycheck.kernels.collide import _buffers, _width
+from polycheck.kernels.geometry import convex_hull
+from polycheck.kernels.laplace import laplace_polygon_probability, laplace_rounded_polygon_probability, laplace_tail_bound
+from polycheck.kernels.motion import mover_pose, to_bernstein, waypoint_segment
+
+SQRT2 = math.sqrt(2.0)
+
+
+@njit(cache=True, nogil=True)
+def _scale_at(scene, j: int, t: float) -> tuple[float, float]:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Laplace scales (b_x, b_y) of slot j's centre at t along its scale frame (m)."""
+    smi, smf, smw = scene[8], scene[9], scene[11]
+    lsc, lsdeg, wsc = scene[25], scene[26], scene[27]
+    if smi[j, 0] == 0:
+        ks = lsc.shape[1] // 4
+        tau = (t - smf[j, 1]) / smf[j, 0]
+        out0 = 0.0
+        out1 = 0.0
+        for n in range(lsdeg[j], -1, -1):
+            out0 = out0 * tau + lsc[j, n]
+            out1 = out1 * tau + lsc[j, ks + n]
+        return math.exp(out0), math.exp(out1)
+    count = smi[j, 3]
+    if count == 1:
+        return wsc[j, 0, 0], wsc[j, 0, 1]
+    i = waypoint_segment(smw, j, count, t)
+    f = min(1.0, max(0.0, (t - smw[j, i, 0]) / (smw[j, i + 1, 0] - smw[j, i, 0])))
+    return (wsc[j, i, 0] + f * (wsc[j, i + 1, 0] - wsc[j, i, 0]),
+            wsc[j, i, 1] + f * (wsc[j, i + 1, 1] - wsc[j, i, 1]))
+
+
+@njit(cache=True, nogil=True)
+def _scale_max(scene, j: int, a: float, b: float, work: NDArrayFloat) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Largest Laplace scale of slot j on [a, b] (either axis), from Bernstein bounds of log b."""
+    smi, smf, smw = scene[8], scene[9], scene[11]
+    lsc, lsdeg, wsc = scene[25], scene[26], scene[27]
+    if smi[j, 0] == 0:
+        ks = lsc.shape[1] // 4
+        ta = (a - smf[j, 1]) / smf[j, 0]
+        tb = (b - smf[j, 1]) / smf[j, 0]
+        hi = -math.inf
+        for c in range(2):
+            to_bernstein(lsc, j, c * ks, lsdeg[j], ta, tb, work, 6)
+            for i in range(lsdeg[j] + 1):
+                hi = max(hi, work[6, i])
+        return math.exp(hi)
+    count = smi[j, 3]
+    i0 = waypoint_segment(smw, j, count, a)
+    i1 = waypoint_segment(smw, j, count, b)
+    hi = 0.0
+    for i in range(i0, min(i1 + 2, count)):
+        hi = max(hi, wsc[j, i, 0], wsc[j, i, 1])
+    return hi
+
+
+@njit(cache=True, nogil=True)
+def _instant_probability(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    scene, p: int, j: int, t: float, margin: float, best: float, floor: float, buf, px, py, pts, hull,
+) -> tuple[float, int]:
+    """``(probability at t or 0 when provably <= max(floor, best), integrals evaluated)``."""
+    ecore, sact = scene[4], scene[12]
+    pstart, vstart, prad, verts, arho, aframe = scene[16], scene[17], scene[18], scene[19], scene[20], scene[29]
+    ep, sp = buf[4], buf[11]
+    mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
+    ok = mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
+    bx, by = _scale_at(scene, j, t)
+    act = sact[j]
+    fc = aframe[act, 0]
+    fs = aframe[act, 1]
+    # cheap bound: the ego box's AABB grown by the actor's bounding radius and 2 margin
+    xmin = math.inf
+    xmax = -math.inf
+    ymin = math.inf
+    ymax = -math.inf
+    for v in range(4):
+        wx = ep[0] + ep[2] * ecore[p, v, 0] - ep[3] * ecore[p, v, 1] - sp[0]
+        wy = ep[1] + ep[3] * ecore[p, v, 0] + ep[2] * ecore[p, v, 1] - sp[1]
+        u = wx * fc + wy * fs
+        w = -wx * fs + wy * fc
+        xmin = min(xmin, u)
+        xmax = max(xmax, u)
+        ymin = min(ymin, w)
+        ymax = max(ymax, w)
+    grow = arho[act] + 2.0 * margin
+    px[0] = xmin - grow
+    py[0] = ymin - grow
+    px[1] = xmax + grow
+    py[1] = ymin - grow
+    px[2] = xmax + grow
+    py[2] = ymax + grow
+    px[3] = xmin - grow
+    py[3] = ymax + grow
+    if laplace_tail_bound(px, py, 4, 0.0, bx, by) <= max(floor, best):
+        return 0.0, 0
+    integrals = 0
+    value = 0.0
+    n_pieces = pstart[act + 1] - pstart[act]
+    for q in range(pstart[act], pstart[act + 1]):
+        if ok:
+            n = vstart[q + 1] - vstart[q]
+            radius = prad[q] + 2.0 * margin
+        else:  # heading undefined: the circumscribed disc
+            n = 1
+            radius = arho[act] + 2.0 * margin
+        m = 0
+        for v in range(4):
+            ex = ep[0] + ep[2] * ecore[p, v, 0] - ep[3] * ecore[p, v, 1]
+            ey = ep[1] + ep[3] * ecore[p, v, 0] + ep[2] * ecore[p, v, 1]
+            for i in range(n):
+                if ok:
+                    qx = verts[vstart[q] + i, 0]
+                    qy = verts[vstart[q] + i, 1]
+                    rx = sp[2] * qx - sp[3] * qy
+                    ry = sp[3] * qx + sp[2] * qy
+                else:
+                    rx = 0.0
+                    ry = 0.0
+                # a point of E minus a point of the rotated piece, relative to the mean, in the scale frame
+                wx = ex - rx - sp[0]
+                wy = ey - ry - sp[1]
+                pts[m, 0] = wx * fc + wy * fs
+                pts[m, 1] = -wx * fs + wy * fc
+                m += 1
+        h = convex_hull(pts, m, hull)
+        for i in range(h):
+            px[i] = hull[i, 0]
+            py[i] = hull[i, 1]
+        if laplace_tail_bound(px, py, h, radius, bx, by) <= max(floor, best, value):
+            continue
+        integrals += 1
+        if radius > 0.0 or h < 3:
+            piece = laplace_rounded_polygon_probability(px, py, h, radius, bx, by)
+        else:
+            piece = laplace_polygon_probability(px, py, h, bx, by)
+        value = max(value, piece)
+        if not ok:
+            break
+    if n_pieces == 0:
+        return 0.0, 0
+    return (value if value > floor else 0.0), integrals
+
+
+@njit(cache=True, nogil=True)
+def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    scene, g, groups, order, edges, grid, grid_lo, grid_hi, margin, floor, contact, sbound, svalid, evalid, eaabb,
+    smax, slot_prob, integrals,
+):
+    """Max over instants of the collision probability per (plan, slot) for the plans of group g.
+
+    ``grid`` holds the instants (sorted); slab k owns ``grid[grid_lo[k]:grid_hi[k]]``.
+    """
+    sact, sstart, send, hasconf = scene[12], scene[13], scene[14], scene[28]
+    estart, eend, arho = scene[6], scene[7], scene[20]
+    n_slabs = edges.shape[0] - 1
+    n_slots = sact.shape[0]
+    buf = _buffers(_width(scene))
+    px = np.zeros(256)
+    py = np.zeros(256)
+    pts = np.zeros((256, 2))
+    hull = np.zeros((256, 2))
+    for gi in range(groups[g], groups[g + 1]):
+        p = order[gi]
+        for j in range(n_slots):
+            if not hasconf[j]:
+                continue
+            act = sact[j]
+            best = 0.0
+            # the contact instant first: usually the maximum, so it prunes the rest
+            tc = contact[p, act]
+            if tc < math.inf:
+                value, count = _instant_probability(scene, p, j, tc, margin, best, floor, buf, px, py, pts, hull)
+                integrals[p] += count
+                best = max(best, value)
+            for k in range(n_slabs):
+                if not (svalid[j, k] and evalid[p, k]):
+                    continue
+                a = max(edges[k], estart[p], sstart[j])
+                b = min(edges[k + 1], eend[p], send[j])
+                if a > b:
+                    continue
+                # distance from the mean's path box to the ego's swept box grown by the actor and margins
+                bd = sbound[j, k]
+                hx = bd[2] * abs(bd[4]) + bd[3] * abs(bd[5])
+                hy = bd[2] * abs(bd[5]) + bd[3] * abs(bd[4])
+                dx = max(0.0, max(bd[0] - hx - eaabb[p, k, 1], eaabb[p, k, 0] - bd[0] - hx))
+                dy = max(0.0, max(bd[1] - hy - eaabb[p, k, 3], eaabb[p, k, 2] - bd[1] - hy))
+                gap = math.sqrt(dx * dx + dy * dy) - arho[act] - margin
+                if gap > 0.0 and 2.0 * math.exp(-gap / (SQRT2 * smax[j, k])) <= max(floor, best):
+                    continue
+                for i in range(grid_lo[k], grid_hi[k]):
+                    t = grid[i]
+                    if t < a or t > b:
+                        continue
+                    value, count = _instant_probability(scene, p, j, t, margin, best, floor, buf, px, py, pts, hull)
+                    integrals[p] += count
+                    best = max(best, value)
+            slot_prob[p, j] = best
+
+
+@njit(cache=True, nogil=True)
+def _slot_scale_max(scene, edges, svalid, smax) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+    work = np.zeros((8, _width(scene)))
+    for j in range(smax.shape[0]):
+        for k in range(edges.shape[0] - 1):
+            if svalid[j, k] and scene[28][j]:
+                a = max(edges[k], scene[13][j])
+                b = min(edges[k + 1], scene[14][j])
+                smax[j, k] = _scale_max(scene, j, a, b, work)
+            else:
+                smax[j, k] = 1.0
+
+
+@njit(cache=True, nogil=True)
+def probability_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    scene, groups, order, edges, grid, grid_lo, grid_hi, margin, floor, contact, sbound, svalid, evalid, eaabb,
+    smax, slot_prob, integrals,
+):
+    """Per (plan, slot) maximum collision probability over the instants ``grid`` (and contacts), serial."""
+    _slot_scale_max(scene, edges, svalid, smax)
+    for g in range(groups.shape[0] - 1):
+        _probability_group(scene, g, groups, order, edges, grid, grid_lo, grid_hi, margin, floor, contact, sbound,
+                           svalid, evalid, eaabb, smax, slot_prob, integrals)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def probability_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    scene, groups, order, edges, grid, grid_lo, grid_hi, margin, floor, contact, sbound, svalid, evalid, eaabb,
+    smax, slot_prob, integrals,
+):
+    """Parallel twin of :func:`probability_serial` (prange over plan groups)."""
+    _slot_scale_max(scene, edges, svalid, smax)
+    # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
+    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
+    for g in prange(groups.shape[0] - 1):
+        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+               a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        _probability_group(sc1, g, groups, order, edges, grid, grid_lo, grid_hi, margin, floor, contact, sbound,
+                           svalid, evalid, eaabb, smax, slot_prob, integrals)
