@@ -1,0 +1,191 @@
+"""The work behind each POST route, run on a worker thread: decode, validate, convert, check, encode.
+
+The only module that calls into ``polycheck.check`` (the HTTP layer never touches numba).
+
+Threads: every check runs with ``threads=POLYCHECK_KERNEL_THREADS`` (default 1, i.e. the serial ``nogil``
+kernels: concurrent requests run truly in parallel, one per core, and numba's parallel kernels stay
+idle). With more kernel threads the admission limit shrinks to match (``settings``), so requests ×
+threads never exceeds the cores. ``check`` calls ``numba.set_num_threads`` even for one thread, which
+starts numba's OpenMP layer: nothing here ever forks after that (uvicorn's workers are spawned).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any, cast
+
+import numpy as np
+
+from . import codec, convert, schema
+from .errors import ApiError
+from .settings import WORK_STEP_S, Settings
+
+log = logging.getLogger("polycheck_server.service")
+
+
+@dataclass
+class Outcome:
+    """A finished job: the encoded body and what the metrics and the log record."""
+
+    body: bytes
+    timing_ms: dict[str, float] = field(default_factory=dict)
+    plans: int = 0
+
+
+def _input_error(exc: convert.InputError) -> Exception:
+    from fastapi.exceptions import RequestValidationError
+
+    return RequestValidationError([{"loc": ("body", *exc.loc), "msg": exc.msg, "type": exc.kind}])
+
+
+def _kernel_error(exc: Exception) -> Exception:
+    """Locate a ValueError/TypeError from ``check`` itself where the message says."""
+    message = str(exc)
+    head = message.split(":", 1)[0].split(" ", 1)[0]
+    loc: tuple[str | int, ...] = ("options", head) if head in schema.CheckOptions.model_fields else ()
+    return _input_error(convert.InputError(loc, message))
+
+
+def check(body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float) -> Outcome:
+    """Answer ``POST /v1/check``: raw bytes in, encoded bytes out.
+
+    Raises ApiError / RequestValidationError. ``enqueued`` is the ``time.perf_counter()`` at which the
+    job was handed to admission control.
+    """
+    from polycheck.checking import check as polycheck_check
+
+    t0 = time.perf_counter()
+    request = codec.decode(schema.CheckRequest, body, media_in)
+    t1 = time.perf_counter()
+    work, n_plans, n_slots, steps = convert.check_work(request)
+    if work > settings.max_work:
+        message = (
+            f"work {work:,} = {n_plans} plans × {n_slots} actor modes and static obstacles × {steps} steps "
+            f"of {WORK_STEP_S} s exceeds the budget POLYCHECK_MAX_WORK = {settings.max_work:,}"
+        )
+        raise ApiError(
+            413, "work_budget_exceeded", message, [{"loc": ["body"], "msg": message, "type": "work_budget"}]
+        )
+    try:
+        inputs = convert.check_inputs(request, settings.max_fit_work)
+    except convert.InputError as exc:
+        raise _input_error(exc) from exc
+    t2 = time.perf_counter()
+    try:
+        result = polycheck_check(
+            inputs.predictions,
+            inputs.plans,
+            static=cast(
+                Any, inputs.static
+            ),  # check() takes StaticObstacles too; its annotation says Sequence
+            threads=settings.kernel_threads,
+            **inputs.options,
+        )
+    except (NotImplementedError, ImportError) as exc:
+        raise ApiError(
+            501,
+            "not_implemented",
+            f"the kernel cannot do this yet: {exc}",
+            [{"loc": ["body", "options"], "msg": str(exc), "type": "not_implemented"}],
+        ) from exc
+    except (ValueError, TypeError) as exc:
+        raise _kernel_error(exc) from exc
+    t3 = time.perf_counter()
+    timing = {
+        "queue": 1e3 * (t0 - enqueued),
+        "parse": 1e3 * (t1 - t0),
+        "convert": 1e3 * (t2 - t1),
+        "check": 1e3 * (t3 - t2),
+    }
+    timing.update({f"check_{k}": float(v) for k, v in result.timing_ms.items() if k != "total"})
+    response = convert.check_response(request, inputs, result, {})
+    t4 = time.perf_counter()
+    timing["respond"] = 1e3 * (t4 - t3)
+    timing["total"] = 1e3 * (t4 - enqueued)
+    response.timing_ms = timing
+    return Outcome(codec.encode(response, media_out), timing, n_plans)
+
+
+def fit(body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float) -> Outcome:
+    """Answer ``POST /v1/fit``: raw bytes in, encoded bytes out."""
+    t0 = time.perf_counter()
+    request = codec.decode(schema.FitRequest, body, media_in)
+    t1 = time.perf_counter()
+    timing = {"queue": 1e3 * (t0 - enqueued), "parse": 1e3 * (t1 - t0)}
+    try:
+        response = convert.fit_response(request, settings.max_fit_work, {})
+    except convert.InputError as exc:
+        if exc.kind == "fit_budget":
+            raise ApiError(
+                413,
+                "fit_budget_exceeded",
+                exc.msg,
+                [{"loc": ["body", *exc.loc], "msg": exc.msg, "type": exc.kind}],
+            ) from exc
+        raise _input_error(exc) from exc
+    t2 = time.perf_counter()
+    timing["fit"] = 1e3 * (t2 - t1)
+    timing["total"] = 1e3 * (t2 - enqueued)
+    response.timing_ms = timing
+    return Outcome(codec.encode(response, media_out), timing, 0)
+
+
+def warm_up(threads: int) -> list[str]:
+    """Compile (or load from numba's cache) every kernel a request can reach, on a tiny scene.
+
+    Continuous with clearance, polynomial and waypoint actors, both plan kinds, a static polygon, then
+    the discrete, probability and confidence paths. Returns the paths the kernel does not offer (yet).
+    """
+    import shapely
+
+    from polycheck.checking import check as polycheck_check
+    from polycheck.plans import EgoPlans
+    from polycheck.predictions import Actor, PolyMode, Predictions, WaypointMode
+    from polycheck.shapes import Box, Circle
+    from polycheck.static import StaticObstacles
+
+    times = np.arange(0.0, 2.01, 0.5)
+    poses = np.stack([times * 5.0, np.zeros_like(times), np.zeros_like(times)], axis=-1)
+    actors = [
+        Actor(
+            "poly",
+            Box(4.5, 2.0),
+            [
+                PolyMode(
+                    np.array([[20.0, -5.0], [0.0, 0.0], [0.0, 0.0], [1.0, 0.0]]),
+                    1.0,
+                    np.array([[-1.0, 0.5], [-1.0, 0.5]]),
+                )
+            ],
+        ),
+        Actor(
+            "wp", Circle(0.4), [WaypointMode(times, poses[::-1].copy(), 1.0, np.full((times.size, 2), 0.3))]
+        ),
+    ]
+    pred = Predictions.from_actors(actors, horizon=2.0)
+    plans = EgoPlans.concat(
+        EgoPlans.from_waypoints(times, poses[None], np.array([4.8, 1.9]), 1.3),
+        EgoPlans.from_polynomials(
+            np.array([[[0.0, 8.0], [0.0, 1.0], [0.0, 0.0], [1.0, 0.0]]]), 2.0, np.array([4.8, 1.9]), 1.3
+        ),
+    )
+    static = StaticObstacles([shapely.Polygon([(30, -1), (32, -1), (32, 1), (30, 1)])], ["kerb"])
+    missing = []
+    variants: list[tuple[str, dict[str, object]]] = [
+        ("continuous", {"detail": True}),
+        ("continuous-no-clearance", {"clearance": False, "pairs": False}),
+        ("confidence", {"confidence": 0.9}),
+        ("discrete", {"times": np.linspace(0.0, 2.0, 5), "detail": True}),
+        ("probability", {"probability": True, "detail": True}),
+        ("discrete-probability", {"times": np.linspace(0.0, 2.0, 5), "probability": True}),
+    ]
+    for name, kwargs in variants:
+        started = time.perf_counter()
+        try:
+            polycheck_check(pred, plans, static=static, threads=threads, **kwargs)  # type: ignore[arg-type]
+        except (NotImplementedError, ImportError) as exc:
+            missing.append(f"{name}: {exc}")
+        log.info("warm-up", extra={"variant": name, "ms": round(1e3 * (time.perf_counter() - started), 1)})
+    return missing
