@@ -18,6 +18,7 @@ from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.scene import Scene, build_scene, plan_groups
 from polycheck.shapes import is_native
+from polycheck.static import StaticObstacles
 
 #: Default length of the broad phase's time slabs (s).
 SLAB_SECONDS = 0.5
@@ -70,8 +71,8 @@ class CheckResult:
 def _threads(threads: int | None) -> int:
     import numba
 
-    if threads is None:
-        return int(numba.get_num_threads())
+    if threads is None:  # numba's default (NUMBA_NUM_THREADS: the cores), read without starting its threads
+        return int(numba.config.NUMBA_NUM_THREADS)
     if not isinstance(threads, int) or threads < 1:
         raise ValueError(f"threads = {threads!r}: expected a positive int or None")
     return min(threads, int(numba.config.NUMBA_NUM_THREADS))
@@ -135,7 +136,7 @@ def check(
     clearance: bool = True,
     pairs: bool = True,
     detail: bool = False,
-    static: Sequence[Any] | None = None,
+    static: Sequence[Any] | StaticObstacles | None = None,
     tol: float = 1e-3,
     clearance_cap: float = 10.0,
     dt: float = 0.1,
@@ -300,8 +301,9 @@ def _run(
         edges[-1] = horizon
         groups, order = plan_groups(plans, offset)
         parallel = n_threads > 1
-        previous = numba.get_num_threads()
-        numba.set_num_threads(n_threads)
+        previous = numba.get_num_threads() if parallel else 0
+        if parallel:  # the serial kernels never start numba's threading layer
+            numba.set_num_threads(n_threads)
         try:
             t0 = _time.perf_counter()
             from polycheck.kernels.motion import BOUND_SIZE
@@ -317,9 +319,13 @@ def _run(
                 srate = np.zeros((n_slots, n_slabs))
                 svalid = np.zeros((n_slots, n_slabs), dtype=np.bool_)
                 evalid = np.zeros((n_plans, n_slabs), dtype=np.bool_)
+                from polycheck.kernels.motion import bernstein_matrices
+
+                # shared conversion matrices for the slots on the prediction's own horizon (most of them)
+                mats = bernstein_matrices(edges, scene.poly_horizon, scene.arrays[10].shape[1] // 10)
                 bounds = collide.slab_bounds_parallel if parallel else collide.slab_bounds_serial
-                degenerate_bounds = bounds(scene.arrays, edges, margin, ebound, eaabb, sbound, saabb, srect, srate,
-                                           svalid, evalid)
+                degenerate_bounds = bounds(scene.arrays, edges, margin, mats, scene.poly_horizon, ebound, eaabb,
+                                           sbound, saabb, srect, srate, svalid, evalid)
                 timing["bounds"] = 1e3 * (_time.perf_counter() - t0)
             if instants is None:
                 total_degenerate += degenerate_bounds
@@ -374,7 +380,8 @@ def _run(
                          contact, sbound, svalid, evalid, eaabb, smax, slot_prob, integrals)
                 timing["probability"] = 1e3 * (_time.perf_counter() - t3)
         finally:
-            numba.set_num_threads(previous)
+            if parallel:
+                numba.set_num_threads(previous)
     elif clearance:
         clear[:] = np.inf
     total_degenerate += int(degenerate.sum())

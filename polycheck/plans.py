@@ -90,49 +90,57 @@ class EgoPlans:
         if t.shape != (n_plans, n_points):
             raise ValueError(f"times: expected shape ({n_points},) or ({n_plans}, {n_points}), got {t.shape}")
         nan_rows = np.isnan(pose_arr).any(axis=-1)
+        index = np.arange(n_points)
         if end_time is None:
             count = np.where(nan_rows.any(axis=1), nan_rows.argmax(axis=1), n_points).astype(np.int64)
         else:
             ends = _per_plan("end_time", end_time, n_plans)
-            count = np.zeros(n_plans, dtype=np.int64)
-            for p in range(n_plans):
-                valid = np.isfinite(t[p]) & (t[p] <= ends[p] + 1e-9)
-                count[p] = int(np.argmin(valid)) if not valid.all() else n_points
+            valid = np.isfinite(t) & (t <= ends[:, None] + 1e-9)
+            count = np.where(valid.all(axis=1), n_points, np.argmin(valid, axis=1)).astype(np.int64)
         ext, offset = cls._common(extent, ref_offset, n_plans)
-        wp_times = np.zeros((n_plans, n_points))
-        wp_poses = np.zeros((n_plans, n_points, 3))
-        start = np.zeros(n_plans)
-        end = np.zeros(n_plans)
-        for p in range(n_plans):
-            k = int(count[p])
-            if k == 0:
-                raise ValueError(f"poses[{p}]: plan {p} has no waypoint (K >= 1 needed before its end)")
-            tp, pp = t[p, :k], pose_arr[p, :k]
-            if not np.isfinite(tp).all():
-                i = int(np.flatnonzero(~np.isfinite(tp))[0])
-                raise ValueError(f"times[{p}, {i}] = {float(tp[i])!r}: expected a finite time")
-            if not np.isfinite(pp).all():
-                i = first_true_index(~np.isfinite(pp))
-                raise ValueError(f"poses[{p}, {i[0]}, {i[1]}] = {float(pp[i])!r}: expected a finite number "
-                                 "(NaN only as padding after the plan's end)")
-            if end_time is None and np.isfinite(pose_arr[p, k:]).any():
-                i = k + int(np.flatnonzero(np.isfinite(pose_arr[p, k:]).any(axis=1))[0])
+        if (count == 0).any():
+            p = int(np.flatnonzero(count == 0)[0])
+            raise ValueError(f"poses[{p}]: plan {p} has no waypoint (K >= 1 needed before its end)")
+        inside = index[None, :] < count[:, None]  # (P, K) waypoints that belong to the plan
+        full = bool((count == n_points).all())
+        bad_t = ~np.isfinite(t) if full else inside & ~np.isfinite(t)
+        if bad_t.any():
+            p, i = first_true_index(bad_t)
+            raise ValueError(f"times[{p}, {i}] = {float(t[p, i])!r}: expected a finite time")
+        bad_p = ~np.isfinite(pose_arr) if full else inside[:, :, None] & ~np.isfinite(pose_arr)
+        if bad_p.any():
+            p, i, c = first_true_index(bad_p)
+            raise ValueError(f"poses[{p}, {i}, {c}] = {float(pose_arr[p, i, c])!r}: expected a finite number "
+                             "(NaN only as padding after the plan's end)")
+        if end_time is None:
+            after = ~inside & np.isfinite(pose_arr).any(axis=-1)
+            if after.any():
+                p, i = first_true_index(after)
                 raise ValueError(f"poses[{p}, {i}]: a finite waypoint after NaN padding (pass end_time=)")
-            steps = np.diff(tp)
-            if (steps <= 0).any():
-                i = int(np.flatnonzero(steps <= 0)[0]) + 1
-                raise ValueError(f"times[{p}, {i}] = {float(tp[i])!r} s: expected strictly increasing times")
-            wp_times[p, :k] = tp
-            wp_times[p, k:] = tp[-1]
-            wp_poses[p, :k] = pp
-            wp_poses[p, :k, 2] = np.unwrap(pp[:, 2])
-            wp_poses[p, k:] = wp_poses[p, k - 1]
-            start[p] = tp[0]
-            end[p] = tp[-1]
-            if end_time is not None:
-                end[p] = min(float(ends[p]), tp[-1])
-                if end[p] < tp[0]:
-                    raise ValueError(f"end_time[{p}] = {float(ends[p])!r} s: before the plan's first waypoint")
+        steps_ok = np.diff(t, axis=1) > 0
+        if not full:
+            steps_ok |= ~inside[:, 1:]
+        if not steps_ok.all():
+            p, i = first_true_index(~steps_ok)
+            raise ValueError(f"times[{p}, {i + 1}] = {float(t[p, i + 1])!r} s: expected strictly increasing times")
+        last = count - 1
+        rows = np.arange(n_plans)
+        if (count == n_points).all():  # the common case: no padding
+            wp_times = np.array(t, dtype=np.float64)
+            wp_poses = np.array(pose_arr, dtype=np.float64)
+        else:  # padding repeats each plan's last waypoint (never read past the plan's end)
+            gather = np.minimum(index[None, :], last[:, None])
+            wp_times = np.take_along_axis(np.where(inside, t, 0.0), gather, axis=1)
+            wp_poses = np.take_along_axis(np.where(inside[:, :, None], pose_arr, 0.0), gather[:, :, None], axis=1)
+        wp_poses[:, :, 2] = np.unwrap(wp_poses[:, :, 2], axis=1)  # shortest arc between waypoints
+        start = wp_times[:, 0].copy()
+        end = wp_times[rows, last].copy()
+        if end_time is not None:
+            early = ends < start
+            if early.any():
+                p = int(np.flatnonzero(early)[0])
+                raise ValueError(f"end_time[{p}] = {float(ends[p])!r} s: before the plan's first waypoint")
+            end = np.minimum(ends, end)
         self = cls()
         self._kind = np.full(n_plans, WAYPOINTS, dtype=np.int64)
         self._extent, self._ref_offset = ext, offset

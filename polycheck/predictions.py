@@ -267,7 +267,8 @@ class Predictions:
 
         Args:
             actors: the actors (:class:`Actor`).
-            horizon: T in seconds for the polynomial modes (required if any).
+            horizon: T in seconds: the polynomial modes' horizon (required if any) and the prediction's
+                (default: the longest waypoint list).
         """
         n_actors = len(actors)
         for a, actor in enumerate(actors):
@@ -285,9 +286,9 @@ class Predictions:
                 if not isinstance(mode, (PolyMode, WaypointMode)):
                     raise TypeError(f"actors[{a}].modes[{m}]: expected PolyMode or WaypointMode")
         T = None
-        if poly_modes:
-            if horizon is None:
-                raise ValueError("horizon: required when any mode is polynomial")
+        if poly_modes and horizon is None:
+            raise ValueError("horizon: required when any mode is polynomial")
+        if horizon is not None:
             T = as_positive_float("horizon", horizon)
         means, log_scales = {}, {}
         size, ls_size, ls_components = 1, 1, set()
@@ -371,9 +372,10 @@ class Predictions:
                 self._wp_scales[a, m, :k] = sc
                 self._wp_scales[a, m, k:] = sc[-1]
                 self._has_scale[a, m] = True
-        ends = [T] if T is not None else []
-        ends += [float(v[0][-1]) for v in wp.values()]
-        self._horizon = max(ends) if ends else (T or 1.0)
+        # the given horizon is the prediction's (static obstacles are checked up to it even when every
+        # mode is a shorter waypoint list); without one, the longest waypoint list sets it
+        ends = [float(v[0][-1]) for v in wp.values()]
+        self._horizon = T if T is not None else (max(ends) if ends else 1.0)
         return self
 
     @classmethod

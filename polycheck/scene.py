@@ -32,20 +32,27 @@ class Scene:
     horizon: float  # the checked horizon (prediction clock)
     plan_start: NDArrayFloat  # (P,) on the prediction clock, clipped to [0, horizon]
     plan_end: NDArrayFloat
+    poly_horizon: float  # the most common horizon of the polynomial slots (shared Bernstein matrices)
 
 
-def _ego_arrays(plans: EgoPlans, offset: float) -> tuple[MoverTable, NDArrayFloat, NDArrayFloat]:
+def _plan_tables(plans: EgoPlans) -> tuple[MoverTable, NDArrayFloat, NDArrayFloat]:
+    """Mover table (plan clock: ``t0 = 0``), ego box corners ``(P, 4, 2)`` and their bounding radius
+    ``(P,)``; computed once per plan batch (the value object is immutable) and cached on it."""
+    cached = getattr(plans, "_kernel_tables", None)
+    if cached is not None:
+        return cached  # type: ignore[no-any-return]
     n = plans.n_plans
-    wp_times = np.array(plans._wp_times, dtype=np.float64) + offset
     table = pack_movers(
-        plans._kind, plans._mean, plans._poly_horizon, np.full(n, offset), wp_times, plans._wp_poses, plans._wp_count
+        plans._kind, plans._mean, plans._poly_horizon, np.zeros(n), plans._wp_times, plans._wp_poses, plans._wp_count
     )
     half = plans._extent / 2.0
     signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
     core = signs[None, :, :] * half[:, None, :]
     core[:, :, 0] += plans._ref_offset[:, None]
-    rho = np.max(np.hypot(core[..., 0], core[..., 1]), axis=1)
-    return table, np.ascontiguousarray(core), rho
+    rho = np.max(np.hypot(core[..., 0], core[..., 1]), axis=1) if n else np.zeros(0)
+    cached = (table, np.ascontiguousarray(core), rho)
+    plans._kernel_tables = cached  # type: ignore[attr-defined]
+    return cached
 
 
 def _shape_tables(shapes: tuple[Shape, ...]) -> tuple[list[list[tuple[NDArrayFloat, float]]], list[NDArrayFloat]]:
@@ -64,29 +71,40 @@ def _shape_tables(shapes: tuple[Shape, ...]) -> tuple[list[list[tuple[NDArrayFlo
     return pieces, hulls
 
 
-def build_scene(
-    pred: Predictions,
-    plans: EgoPlans,
-    plan_time_offset: float,
-    min_probability: float,
-    static_pieces: list[tuple[NDArrayFloat, float]],
-    kappa: float,
-) -> Scene:
-    """Flatten everything for the kernels. ``static_pieces``: world-frame convex pieces ``(core, radius)``."""
+@dataclass
+class _SlotTables:
+    """The per-slot and per-actor arrays of a prediction set plus static pieces (see build_scene)."""
+
+    mover: MoverTable
+    sact: NDArrayInt
+    sstart: NDArrayFloat
+    send: NDArrayFloat
+    shapes: tuple[NDArrayInt, NDArrayInt, NDArrayFloat, NDArrayFloat, NDArrayFloat, NDArrayFloat, NDArrayInt,
+                  NDArrayFloat, NDArrayFloat, NDArrayFloat]  # pstart, vstart, prad, verts, arho, ahull, ahull_n,
+    # ahull_r, acrho, abox
+    lsc: NDArrayFloat
+    lsdeg: NDArrayInt
+    wsc: NDArrayFloat
+    hasconf: NDArrayFloat
+    aframe: NDArrayFloat
+    poly_horizon: float
+
+
+def _slot_tables(pred: Predictions, static_pieces: list[tuple[NDArrayFloat, float]]) -> _SlotTables:
+    """Slots: every actor's modes, then one slot per static piece (mode 0, constant pose at the origin, the
+    piece in world coordinates as its body). Without static pieces the result is cached on ``pred``."""
+    if not static_pieces:
+        cached = getattr(pred, "_kernel_tables", None)
+        if cached is not None:
+            return cached  # type: ignore[no-any-return]
     n_actors, n_modes = pred.n_actors, pred.n_modes
     n_static = len(static_pieces)
     n_all = n_actors + n_static
-    n_plans = plans.n_plans
     horizon = float(pred.horizon)
-
-    etable, ecore, erho = _ego_arrays(plans, plan_time_offset)
-    estart = np.maximum(plans._start + plan_time_offset, 0.0)
-    eend = np.minimum(plans._end + plan_time_offset, horizon)
-
-    # slots: dynamic actors' modes, then one slot per static piece (mode 0, constant pose at the origin)
     size = pred._mean.shape[-1]
     n_points = max(pred._wp_times.shape[-1], 1)
     n_slots = n_all * n_modes
+    n_dyn = n_actors * n_modes
     kind = np.zeros(n_slots, dtype=np.int64)
     coef = np.zeros((n_slots, 4, size))
     coef[:, 3, 0] = 1.0
@@ -96,30 +114,25 @@ def build_scene(
     wc = np.zeros(n_slots, dtype=np.int64)
     sstart = np.zeros(n_slots)
     send = np.full(n_slots, horizon)
-    active = np.zeros(n_slots, dtype=bool)
-    dyn = slice(0, n_actors * n_modes)
-    kind[dyn] = pred._kind.reshape(-1)
-    coef[dyn] = pred._mean.reshape(-1, 4, size)
-    T[dyn] = pred._poly_horizon.reshape(-1)
+    kind[:n_dyn] = pred._kind.reshape(-1)
+    coef[:n_dyn] = pred._mean.reshape(-1, 4, size)
+    T[:n_dyn] = pred._poly_horizon.reshape(-1)
     if pred._wp_times.shape[-1] > 0:
-        wt[dyn, : pred._wp_times.shape[-1]] = pred._wp_times.reshape(n_actors * n_modes, -1)
-        wp[dyn, : pred._wp_times.shape[-1]] = pred._wp_poses.reshape(n_actors * n_modes, -1, 3)
-    wc[dyn] = pred._wp_count.reshape(-1)
-    sstart[dyn] = np.maximum(pred._start.reshape(-1), 0.0)
-    send[dyn] = np.minimum(pred._end.reshape(-1), horizon)
-    active[dyn] = pred.participating(min_probability).reshape(-1)
-    for s in range(n_static):
-        active[(n_actors + s) * n_modes] = True
+        wt[:n_dyn, : pred._wp_times.shape[-1]] = pred._wp_times.reshape(n_dyn, -1)
+        wp[:n_dyn, : pred._wp_times.shape[-1]] = pred._wp_poses.reshape(n_dyn, -1, 3)
+    wc[:n_dyn] = pred._wp_count.reshape(-1)
+    sstart[:n_dyn] = np.maximum(pred._start.reshape(-1), 0.0)
+    send[:n_dyn] = np.minimum(pred._end.reshape(-1), horizon)
     sact = np.repeat(np.arange(n_all, dtype=np.int64), n_modes)
-    stable = pack_movers(kind, coef, T, np.zeros(n_slots), wt, wp, wc)
+    mover = pack_movers(kind, coef, T, np.zeros(n_slots), wt, wp, wc)
 
-    # shapes as pieces (cached per prediction set: shapes are immutable)
-    cached = getattr(pred, "_shape_cache", None)
-    if cached is None:
-        cached = _shape_tables(pred.shapes)
-        pred._shape_cache = cached  # type: ignore[attr-defined]
-    pieces = list(cached[0]) + [[(np.ascontiguousarray(core, dtype=np.float64), float(r))] for core, r in static_pieces]
-    hulls = list(cached[1]) + [core for core, _ in static_pieces]
+    cached_shapes = getattr(pred, "_shape_cache", None)
+    if cached_shapes is None:
+        cached_shapes = _shape_tables(pred.shapes)
+        pred._shape_cache = cached_shapes  # type: ignore[attr-defined]
+    pieces = list(cached_shapes[0]) + [[(np.ascontiguousarray(core, dtype=np.float64), float(r))]
+                                       for core, r in static_pieces]
+    hulls = list(cached_shapes[1]) + [core for core, _ in static_pieces]
     counts = np.array([len(plist) for plist in pieces], dtype=np.int64)
     pstart = np.zeros(n_all + 1, dtype=np.int64)
     pstart[1:] = np.cumsum(counts)
@@ -127,7 +140,7 @@ def build_scene(
     sizes = np.array([len(core) for core, _ in flat], dtype=np.int64)
     vstart = np.zeros(len(flat) + 1, dtype=np.int64)
     vstart[1:] = np.cumsum(sizes)
-    verts = np.concatenate([core for core, _ in flat]) if flat else np.zeros((1, 2))
+    verts = np.ascontiguousarray(np.concatenate([core for core, _ in flat])) if flat else np.zeros((1, 2))
     prad = np.array([r for _, r in flat]) if flat else np.zeros(1)
     owner = np.repeat(np.repeat(np.arange(n_all), counts), sizes)
     norms = np.hypot(verts[:, 0], verts[:, 1]) if flat else np.zeros(1)
@@ -144,46 +157,79 @@ def build_scene(
     for a, h in enumerate(hulls):
         ahull[a, : len(h)] = h
         ahull_n[a] = len(h)
-
-    # plain centred boxes take the kernels' fast path
-    abox = np.zeros((max(n_all, 1), 2))
+    abox = np.zeros((max(n_all, 1), 2))  # plain centred boxes take the kernels' fast path
     for a, shape in enumerate(pred.shapes):
         if isinstance(shape, Box):
             abox[a] = (shape.length / 2.0, shape.width / 2.0)
 
-    # confidence regions: position log-scales (polynomial slots) or waypoint scales
-    ks = 1
-    if pred._log_scale is not None:
-        ks = pred._log_scale.shape[-1]
-    ls = np.zeros((n_slots, 2, ks))
-    lsdeg = np.zeros(n_slots, dtype=np.int64)
+    # confidence regions and probabilities: position log-scales (polynomial slots) or waypoint scales
+    ks = pred._log_scale.shape[-1] if pred._log_scale is not None else 1
     lsc = np.zeros((n_slots, 4 * ks))
+    lsdeg = np.zeros(n_slots, dtype=np.int64)
     wsc = np.ones((n_slots, n_points, 2))
     hasconf = np.zeros(n_slots, dtype=bool)
     if pred._log_scale is not None:
-        ls[dyn] = pred._log_scale[:, :, :2].reshape(n_actors * n_modes, 2, ks)
-        lsdeg[dyn] = ks - 1
-        lsc[:, : 2 * ks] = ls.reshape(n_slots, 2 * ks)
+        ls = pred._log_scale[:, :, :2].reshape(n_dyn, 2, ks)
+        lsdeg[:n_dyn] = ks - 1
+        lsc[:n_dyn, : 2 * ks] = ls.reshape(n_dyn, 2 * ks)
         if ks > 1:
-            dls = np.zeros((n_slots, 2, ks))
+            dls = np.zeros((n_dyn, 2, ks))
             dls[:, :, : ks - 1] = ls[:, :, 1:] * np.arange(1, ks)
-            lsc[:, 2 * ks :] = dls.reshape(n_slots, 2 * ks)
+            lsc[:n_dyn, 2 * ks :] = dls.reshape(n_dyn, 2 * ks)
     if pred._wp_scales is not None:
-        wsc[dyn, : pred._wp_scales.shape[2]] = pred._wp_scales.reshape(n_actors * n_modes, -1, 2)
-    hasconf[dyn] = pred._has_scale.reshape(-1)
+        wsc[:n_dyn, : pred._wp_scales.shape[2]] = pred._wp_scales.reshape(n_dyn, -1, 2)
+    hasconf[:n_dyn] = pred._has_scale.reshape(-1)
     aframe = np.zeros((max(n_all, 1), 2))
     aframe[:, 0] = 1.0
     aframe[:n_actors, 0] = np.cos(pred._scale_frame)
     aframe[:n_actors, 1] = np.sin(pred._scale_frame)
-
-    arrays = (
-        *etable, ecore, erho, estart, eend,
-        *stable, sact, sstart, send, active,
-        pstart, vstart, prad, np.ascontiguousarray(verts), arho,
-        ahull, ahull_n, hull_r,
-        float(kappa), lsc, lsdeg, wsc, hasconf, aframe, acrho, abox,
+    poly = pred._poly_horizon[pred._kind == 0]
+    values, vcounts = np.unique(poly, return_counts=True) if poly.size else (np.array([horizon]), np.array([1]))
+    tables = _SlotTables(
+        mover, sact, sstart, send,
+        (pstart, vstart, prad, verts, arho, ahull, ahull_n, hull_r, acrho, abox),
+        lsc, lsdeg, wsc, hasconf, aframe, float(values[np.argmax(vcounts)]),
     )
-    return Scene(arrays, n_plans, n_actors, n_static, n_modes, horizon, estart, eend)
+    if not static_pieces:
+        pred._kernel_tables = tables  # type: ignore[attr-defined]
+    return tables
+
+
+def build_scene(
+    pred: Predictions,
+    plans: EgoPlans,
+    plan_time_offset: float,
+    min_probability: float,
+    static_pieces: list[tuple[NDArrayFloat, float]],
+    kappa: float,
+) -> Scene:
+    """Flatten everything for the kernels. ``static_pieces``: world-frame convex pieces ``(core, radius)``.
+
+    The heavy tables are built once per value object and cached on it (they are immutable); per call
+    only the time offset, the validity intervals and the participation mask are new.
+    """
+    n_actors, n_modes = pred.n_actors, pred.n_modes
+    n_static = len(static_pieces)
+    horizon = float(pred.horizon)
+    (emi, emf, emc, emw), ecore, erho = _plan_tables(plans)
+    emf = emf.copy()
+    emf[:, 1] = plan_time_offset  # the plans' clock: tau = (t - offset) / T, waypoint times likewise
+    estart = np.maximum(plans._start + plan_time_offset, 0.0)
+    eend = np.minimum(plans._end + plan_time_offset, horizon)
+    st = _slot_tables(pred, static_pieces)
+    active = np.zeros(st.sact.shape[0], dtype=bool)
+    active[: n_actors * n_modes] = pred.participating(min_probability).reshape(-1)
+    for s in range(n_static):
+        active[(n_actors + s) * n_modes] = True
+    pstart, vstart, prad, verts, arho, ahull, ahull_n, hull_r, acrho, abox = st.shapes
+    arrays = (
+        emi, emf, emc, emw, ecore, erho, estart, eend,
+        *st.mover, st.sact, st.sstart, st.send, active,
+        pstart, vstart, prad, verts, arho,
+        ahull, ahull_n, hull_r,
+        float(kappa), st.lsc, st.lsdeg, st.wsc, st.hasconf, st.aframe, acrho, abox,
+    )
+    return Scene(arrays, plans.n_plans, n_actors, n_static, n_modes, horizon, estart, eend, st.poly_horizon)
 
 
 def plan_groups(plans: EgoPlans, offset: float, group_size: int = 16) -> tuple[NDArrayInt, NDArrayInt]:
@@ -192,6 +238,9 @@ def plan_groups(plans: EgoPlans, offset: float, group_size: int = 16) -> tuple[N
     Recursive median splits (a k-d tree) of each plan's reference positions at its middle and its end,
     until a group holds at most ``group_size`` plans. Any grouping is correct; close groups prune more.
     """
+    cached = getattr(plans, "_group_cache", None)
+    if cached is not None and cached[0] == group_size:
+        return cached[1], cached[2]  # type: ignore[no-any-return]
     n = plans.n_plans
     if n == 0:
         return np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64)
@@ -225,4 +274,6 @@ def plan_groups(plans: EgoPlans, offset: float, group_size: int = 16) -> tuple[N
         split(ranked[half:])
 
     split(np.arange(n))
-    return np.array(bounds, dtype=np.int64), np.array(order, dtype=np.int64)
+    result = np.array(bounds, dtype=np.int64), np.array(order, dtype=np.int64)
+    plans._group_cache = (group_size, *result)  # type: ignore[attr-defined]
+    return result

@@ -62,7 +62,7 @@ STACK = 256
 @njit(cache=True, nogil=True)
 def _buffers(width: int):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Thread-local scratch: (work, bound_e, bound_s, rect, pose_e, poly_e, poly_s, poly_t, stack_lo,
-    stack_hi, no_rect, pose_s)."""
+    stack_hi, no_rect, pose_s, no_matrices)."""
     no_rect = np.zeros(4)
     no_rect[2] = 1.0
     return (
@@ -78,6 +78,7 @@ def _buffers(width: int):  # type: ignore[no-untyped-def]  # pragma: no cover - 
         np.zeros(STACK),
         no_rect,
         np.zeros(4),
+        np.zeros((1, 1, 1, 1)),
     )
 
 
@@ -264,8 +265,8 @@ def interval_gap(scene, p: int, j: int, a: float, b: float, margin: float, buf) 
     """Separation of the regions plan p and slot j sweep over [a, b] minus ``2 margin`` (> 0: no contact
     anywhere in the interval), and whether the slot's heading was undefined somewhere."""
     work, be, bs, rect = buf[0], buf[1], buf[2], buf[3]
-    mover_bound(scene[0], scene[1], scene[2], scene[3], p, a, b, work, be)
-    defined = mover_bound(scene[8], scene[9], scene[10], scene[11], j, a, b, work, bs)
+    mover_bound(scene[0], scene[1], scene[2], scene[3], p, a, b, work, be, buf[12], -1)
+    defined = mover_bound(scene[8], scene[9], scene[10], scene[11], j, a, b, work, bs, buf[12], -1)
     conf_bound(scene, j, a, b, work, rect)
     act = scene[12][j]
     gap = bound_gap(be, scene[4][p], 4, 0.0, scene[5][p], buf[10],
@@ -492,6 +493,7 @@ def _plan_slab_bounds(scene, p0: int, p1: int, edges: NDArrayFloat, margin: floa
     work = np.zeros((8, _width(scene)))
     no_rect = np.zeros(4)
     no_rect[2] = 1.0
+    no_matrices = np.zeros((1, 1, 1, 1))
     for p in range(p0, p1):
         for k in range(edges.shape[0] - 1):
             a = max(edges[k], estart[p])
@@ -500,7 +502,7 @@ def _plan_slab_bounds(scene, p0: int, p1: int, edges: NDArrayFloat, margin: floa
                 evalid[p, k] = False
                 continue
             evalid[p, k] = True
-            mover_bound(emi, emf, emc, emw, p, a, b, work, ebound[p, k])
+            mover_bound(emi, emf, emc, emw, p, a, b, work, ebound[p, k], no_matrices, -1)
             bound_aabb(ebound[p, k], ecore[p], 4, 0.0, erho[p], no_rect, eaabb[p, k])
             eaabb[p, k, 0] -= margin
             eaabb[p, k, 1] += margin
@@ -509,9 +511,10 @@ def _plan_slab_bounds(scene, p0: int, p1: int, edges: NDArrayFloat, margin: floa
 
 
 @njit(cache=True, nogil=True)
-def _slot_slab_bounds(scene, j0: int, j1: int, edges: NDArrayFloat, margin: float, sbound, saabb, srect, srate, svalid) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
+def _slot_slab_bounds(scene, j0: int, j1: int, edges: NDArrayFloat, margin: float, mats, horizon: float, sbound, saabb, srect, srate, svalid) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Bound, confidence rectangle and swept AABB of slots j0..j1-1 over every slab; returns how many
-    slot-slabs have an undefined heading."""
+    slot-slabs have an undefined heading. Polynomial slots with this ``horizon`` and no time shift that
+    cover a whole slab use the slab's precomputed Bernstein matrices ``mats``."""
     smi, smf, smc, smw = scene[8], scene[9], scene[10], scene[11]
     sact, sstart, send, sactive = scene[12], scene[13], scene[14], scene[15]
     ahull, ahull_n, ahull_r, acrho, aframe = scene[21], scene[22], scene[23], scene[30], scene[29]
@@ -527,7 +530,9 @@ def _slot_slab_bounds(scene, j0: int, j1: int, edges: NDArrayFloat, margin: floa
                 svalid[j, k] = False
                 continue
             svalid[j, k] = True
-            if not mover_bound(smi, smf, smc, smw, j, a, b, work, sbound[j, k]):
+            shared = (smi[j, 0] == 0 and smf[j, 0] == horizon and smf[j, 1] == 0.0
+                      and a == edges[k] and b == edges[k + 1])
+            if not mover_bound(smi, smf, smc, smw, j, a, b, work, sbound[j, k], mats, k if shared else -1):
                 degenerate += 1
             if confident:
                 srate[j, k] = conf_bound(scene, j, a, b, work, srect[j, k])
@@ -756,14 +761,15 @@ BOUND_CHUNK = 32
 
 
 @njit(cache=True, nogil=True)
-def slab_bounds_serial(scene, edges, margin, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid):  # type: ignore[no-untyped-def]  # pragma: no cover
+def slab_bounds_serial(scene, edges, margin, mats, horizon, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Per mover and slab: bounds, swept AABBs, confidence rectangles; returns undefined-heading count."""
     _plan_slab_bounds(scene, 0, scene[4].shape[0], edges, margin, ebound, eaabb, evalid)
-    return _slot_slab_bounds(scene, 0, scene[12].shape[0], edges, margin, sbound, saabb, srect, srate, svalid)
+    return _slot_slab_bounds(scene, 0, scene[12].shape[0], edges, margin, mats, horizon, sbound, saabb, srect,
+                             srate, svalid)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def slab_bounds_parallel(scene, edges, margin, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid):  # type: ignore[no-untyped-def]  # pragma: no cover
+def slab_bounds_parallel(scene, edges, margin, mats, horizon, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Parallel twin of :func:`slab_bounds_serial` (prange over chunks of movers)."""
     # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
     (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
@@ -782,7 +788,7 @@ def slab_bounds_parallel(scene, edges, margin, ebound, eaabb, sbound, saabb, sre
         else:
             i = c - n_pc
             counts[c] = _slot_slab_bounds(sc1, i * BOUND_CHUNK, min(n_slots, (i + 1) * BOUND_CHUNK), edges, margin,
-                                          sbound, saabb, srect, srate, svalid)
+                                          mats, horizon, sbound, saabb, srect, srate, svalid)
     return counts.sum()
 
 

@@ -33,9 +33,10 @@ def _plan_poses(scene, p, times, epose, eok, eaabb, margin):  # type: ignore[no-
         if not eok[p, i]:
             continue
         if emi[p, 0] == 1 and count > 1:  # waypoints: the instants increase, so walk the segments
-            while seg < count - 2 and emw[p, seg + 1, 0] <= t:
+            tq = t - emf[p, 1]  # on the plan's clock
+            while seg < count - 2 and emw[p, seg + 1, 0] <= tq:
                 seg += 1
-            waypoint_pose(emw, p, seg, t, epose[p, i])
+            waypoint_pose(emw, p, seg, tq, epose[p, i])
         else:
             mover_pose(emi, emf, emc, emw, p, t, epose[p, i])
     for k in range(eaabb.shape[1]):

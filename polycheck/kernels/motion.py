@@ -4,11 +4,12 @@ A *mover table* describes N trajectories of either kind in four arrays (built by
 
 - ``mi (N, 4)`` int64: kind (0 polynomial, 1 waypoints), effective degree ``deg``, heading-rate degree
   ``wdeg`` (``2 deg - 1``; -1 when constant), waypoint count;
-- ``mf (N, 2)`` float64: horizon ``T`` and time shift ``t0`` (``tau = (t - t0) / T``);
+- ``mf (N, 2)`` float64: horizon ``T`` and time shift ``t0``: the row's own clock reads ``t - t0``
+  (polynomials: ``tau = (t - t0) / T``; waypoint times are on the row's clock);
 - ``mc (N, 10 D)`` float64 polynomial data, D = coefficients per component: at ``c D`` (c < 4) the power
   coefficients of [x, y, s, c] over tau; at ``4 D + c D`` (c < 2) d/dtau of x, y; at ``6 D`` the
   heading-rate numerator ``c s' - s c'`` and at ``8 D`` the denominator ``s^2 + c^2`` (2 D each);
-- ``mw (N, K, 6)`` float64 waypoints [t (prediction clock), x, y, yaw unwrapped, cos yaw, sin yaw], linear
+- ``mw (N, K, 6)`` float64 waypoints [t (the row's clock), x, y, yaw unwrapped, cos yaw, sin yaw], linear
   in between (the stored cos/sin save the trigonometry at the waypoints themselves).
 
 (Kernels take these arrays one by one: numba increfs every array of a nested tuple it unpacks, which
@@ -83,6 +84,41 @@ def to_bernstein(
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _bernstein(
+    src: NDArrayFloat, j: int, off: int, deg: int, ta: float, tb: float, work: NDArrayFloat, row: int,
+    mats: NDArrayFloat, k: int,
+) -> None:
+    """:func:`to_bernstein`, or a product with the precomputed matrix ``mats[k, deg]`` when ``k >= 0``."""
+    if k < 0:
+        to_bernstein(src, j, off, deg, ta, tb, work, row)
+        return
+    for i in range(deg + 1):
+        acc = 0.0
+        for n in range(deg + 1):
+            acc += mats[k, deg, i, n] * src[j, off + n]
+        work[row, i] = acc
+
+
+def bernstein_matrices(edges: NDArrayFloat, horizon: float, size: int) -> NDArrayFloat:
+    """``(S, 2 size, 2 size, 2 size)``: per slab ``[edges[k], edges[k + 1]]`` (seconds, tau = t / horizon)
+    and degree d, the matrix taking power coefficients to Bernstein control points on the slab."""
+    n_slabs = edges.shape[0] - 1
+    width = 2 * size
+    mats = np.zeros((n_slabs, width, width, width))
+    work = np.zeros((8, width + 2))
+    unit = np.zeros((1, width))
+    for k in range(n_slabs):
+        ta, tb = edges[k] / horizon, edges[k + 1] / horizon
+        for d in range(width):
+            for n in range(d + 1):
+                unit[0, :] = 0.0
+                unit[0, n] = 1.0
+                to_bernstein(unit, 0, 0, d, ta, tb, work, 0)
+                mats[k, d, : d + 1, n] = work[0, : d + 1]
+    return mats
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _horner(mc: NDArrayFloat, j: int, off: int, deg: int, tau: float) -> float:
     acc = 0.0
     for n in range(deg, -1, -1):
@@ -135,7 +171,8 @@ def mover_pose(mi, mf, mc, mw, j: int, t: float, out: NDArrayFloat) -> bool:  # 
         out[2] = mw[j, 0, 4]
         out[3] = mw[j, 0, 5]
         return True
-    return waypoint_pose(mw, j, waypoint_segment(mw, j, count, t), t, out)
+    tq = t - mf[j, 1]  # waypoint times are on the mover's own clock
+    return waypoint_pose(mw, j, waypoint_segment(mw, j, count, tq), tq, out)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -163,11 +200,16 @@ def waypoint_pose(mw: NDArrayFloat, j: int, i: int, t: float, out: NDArrayFloat)
 
 
 @njit(cache=True, nogil=True)
-def mover_bound(mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, out: NDArrayFloat) -> bool:  # type: ignore[no-untyped-def]  # pragma: no cover
+def mover_bound(  # type: ignore[no-untyped-def]  # pragma: no cover
+    mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, out: NDArrayFloat,
+    mats: NDArrayFloat, k: int = -1,
+) -> bool:
     """Bound of mover ``j`` over ``[a, b]`` into ``out`` (see the module docstring).
 
-    ``work`` is scratch of shape ``(8, >= 2 D + 2)``. Returns False when the heading is undefined somewhere
-    in the interval (the Bernstein hull of (s, c) contains the origin).
+    ``work`` is scratch of shape ``(8, >= 2 D + 2)``. With ``k >= 0``, ``[a, b]`` is slab k of ``mats``
+    (:func:`bernstein_matrices`, same horizon and ``t0 = 0``) and its matrices replace the conversions.
+    Returns False when the heading is undefined somewhere in the interval (the Bernstein hull of (s, c)
+    contains the origin).
     """
     if mi[j, 0] == 0:
         size = mc.shape[1] // 10
@@ -175,10 +217,10 @@ def mover_bound(mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, 
         ta = (a - mf[j, 1]) / Tj
         tb = (b - mf[j, 1]) / Tj
         d = mi[j, 1]
-        to_bernstein(mc, j, 0, d, ta, tb, work, 0)
-        to_bernstein(mc, j, size, d, ta, tb, work, 1)
-        to_bernstein(mc, j, 2 * size, d, ta, tb, work, 2)
-        to_bernstein(mc, j, 3 * size, d, ta, tb, work, 3)
+        _bernstein(mc, j, 0, d, ta, tb, work, 0, mats, k)
+        _bernstein(mc, j, size, d, ta, tb, work, 1, mats, k)
+        _bernstein(mc, j, 2 * size, d, ta, tb, work, 2, mats, k)
+        _bernstein(mc, j, 3 * size, d, ta, tb, work, 3, mats, k)
         sx = 0.0
         cx = 0.0
         for i in range(d + 1):
@@ -240,8 +282,8 @@ def mover_bound(mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, 
         vymin = 0.0
         vymax = 0.0
         if d >= 1:
-            to_bernstein(mc, j, 4 * size, d - 1, ta, tb, work, 4)
-            to_bernstein(mc, j, 5 * size, d - 1, ta, tb, work, 5)
+            _bernstein(mc, j, 4 * size, d - 1, ta, tb, work, 4, mats, k)
+            _bernstein(mc, j, 5 * size, d - 1, ta, tb, work, 5, mats, k)
             vxmin = math.inf
             vxmax = -math.inf
             vymin = math.inf
@@ -254,8 +296,8 @@ def mover_bound(mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, 
         omega = 0.0
         wd = mi[j, 2]
         if wd >= 0 and d >= 1:
-            to_bernstein(mc, j, 6 * size, wd, ta, tb, work, 4)
-            to_bernstein(mc, j, 8 * size, wd + 1, ta, tb, work, 5)
+            _bernstein(mc, j, 6 * size, wd, ta, tb, work, 4, mats, k)
+            _bernstein(mc, j, 8 * size, wd + 1, ta, tb, work, 5, mats, k)
             nmax = 0.0
             for i in range(wd + 1):
                 nmax = max(nmax, abs(work[4, i]))
@@ -279,6 +321,8 @@ def mover_bound(mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, 
         return defined
 
     # waypoints: the path is the polyline through pose(a), the waypoints inside, pose(b)
+    a = a - mf[j, 1]  # waypoint times are on the mover's own clock
+    b = b - mf[j, 1]
     count = mi[j, 3]
     if count == 1:
         out[0] = mw[j, 0, 1]
