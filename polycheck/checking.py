@@ -309,30 +309,40 @@ def _run(
             from polycheck.kernels.motion import BOUND_SIZE
 
             n_slots = n_all * n_modes
+            ebound = np.zeros((n_plans, n_slabs, BOUND_SIZE))
+            eaabb = np.zeros((n_plans, n_slabs, 4))
+            sbound = np.zeros((n_slots, n_slabs, BOUND_SIZE))
+            saabb = np.zeros((n_slots, n_slabs, 4))
+            srect = np.zeros((n_slots, n_slabs, 4))
+            srate = np.zeros((n_slots, n_slabs))
+            svalid = np.zeros((n_slots, n_slabs), dtype=np.bool_)
+            evalid = np.zeros((n_plans, n_slabs), dtype=np.bool_)
+            edone = np.zeros((n_plans, n_slabs), dtype=np.bool_)
+            degenerate_bounds = 0
             if instants is None or mode_prob is not None:
-                # slab bounds: the continuous search and the probability's pruning read them
-                ebound = np.zeros((n_plans, n_slabs, BOUND_SIZE))
-                eaabb = np.zeros((n_plans, n_slabs, 4))
-                sbound = np.zeros((n_slots, n_slabs, BOUND_SIZE))
-                saabb = np.zeros((n_slots, n_slabs, 4))
-                srect = np.zeros((n_slots, n_slabs, 4))
-                srate = np.zeros((n_slots, n_slabs))
-                svalid = np.zeros((n_slots, n_slabs), dtype=np.bool_)
-                evalid = np.zeros((n_plans, n_slabs), dtype=np.bool_)
                 from polycheck.kernels.motion import bernstein_matrices
 
                 # shared conversion matrices for the slots on the prediction's own horizon (most of them)
                 mats = bernstein_matrices(edges, scene.poly_horizon, scene.arrays[10].shape[1] // 10)
-                bounds = collide.slab_bounds_parallel if parallel else collide.slab_bounds_serial
-                degenerate_bounds = bounds(scene.arrays, edges, margin, mats, scene.poly_horizon, ebound, eaabb,
-                                           sbound, saabb, srect, srate, svalid, evalid)
+                if (clearance and instants is None) or mode_prob is not None:
+                    # clearance and probability read every bound: compute them all
+                    bounds = collide.slab_bounds_parallel if parallel else collide.slab_bounds_serial
+                    degenerate_bounds = bounds(scene.arrays, edges, margin, mats, scene.poly_horizon, ebound, eaabb,
+                                               sbound, saabb, srect, srate, svalid, evalid)
+                    edone[:] = True
+                else:
+                    # the contact search alone: cheap boxes, full bounds only where a plan group reaches
+                    needed = np.zeros((n_slots, n_slabs), dtype=np.bool_)
+                    lazy = collide.lazy_bounds_parallel if parallel else collide.lazy_bounds_serial
+                    degenerate_bounds = lazy(scene.arrays, edges, margin, mats, scene.poly_horizon, groups, order,
+                                             eaabb, evalid, sbound, saabb, srect, srate, svalid, needed)
                 timing["bounds"] = 1e3 * (_time.perf_counter() - t0)
             if instants is None:
                 total_degenerate += degenerate_bounds
                 t1 = _time.perf_counter()
                 kernel = collide.contact_parallel if parallel else collide.contact_serial
                 kernel(scene.arrays, edges, groups, order, n_modes, margin, tol, tol * 2.0**-20, pairs, detail,
-                       ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid,
+                       ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
                        first, first_actor, first_mode, pair_first, mode_first, degenerate)
                 timing["kernel"] = 1e3 * (_time.perf_counter() - t1)
                 if clearance:

@@ -49,6 +49,7 @@ from polycheck.kernels.motion import (
     bound_gap,
     mover_bound,
     mover_pose,
+    path_box,
     relative_speed_bound,
     to_bernstein,
     waypoint_segment,
@@ -550,6 +551,112 @@ def _slot_slab_bounds(scene, j0: int, j1: int, edges: NDArrayFloat, margin: floa
     return degenerate
 
 
+@njit(cache=True, nogil=True)
+def _cheap_plan_boxes(scene, p0: int, p1: int, edges: NDArrayFloat, margin: float, eaabb, evalid) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Swept AABB of plans p0..p1-1 per slab from the path box grown by the ego's bounding radius and
+    ``margin`` (rotation-free, so cheaper than a bound; the full bound follows only where needed)."""
+    emi, emf, emc, emw, erho, estart, eend = scene[0], scene[1], scene[2], scene[3], scene[5], scene[6], scene[7]
+    work = np.zeros((8, _width(scene)))
+    for p in range(p0, p1):
+        grow = erho[p] + margin
+        for k in range(edges.shape[0] - 1):
+            a = max(edges[k], estart[p])
+            b = min(edges[k + 1], eend[p])
+            evalid[p, k] = a <= b
+            if a <= b:
+                path_box(emi, emf, emc, emw, p, a, b, work, eaabb[p, k])
+                eaabb[p, k, 0] -= grow
+                eaabb[p, k, 1] += grow
+                eaabb[p, k, 2] -= grow
+                eaabb[p, k, 3] += grow
+
+
+@njit(cache=True, nogil=True)
+def _cheap_slot_boxes(scene, j0: int, j1: int, edges: NDArrayFloat, margin: float, saabb, srect, srate, svalid) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Swept AABB of slots j0..j1-1 per slab (path box grown by the bounding radius, the confidence
+    rectangle and ``margin``), and the confidence rectangle and its growth rate."""
+    smi, smf, smc, smw = scene[8], scene[9], scene[10], scene[11]
+    sact, sstart, send, sactive, arho, aframe = scene[12], scene[13], scene[14], scene[15], scene[20], scene[29]
+    confident = scene[24] > 0.0
+    work = np.zeros((8, _width(scene)))
+    for j in range(j0, j1):
+        act = sact[j]
+        for k in range(edges.shape[0] - 1):
+            a = max(edges[k], sstart[j])
+            b = min(edges[k + 1], send[j])
+            svalid[j, k] = a <= b and sactive[j]
+            if not svalid[j, k]:
+                continue
+            path_box(smi, smf, smc, smw, j, a, b, work, saabb[j, k])
+            rect = srect[j, k]
+            if confident:
+                srate[j, k] = conf_bound(scene, j, a, b, work, rect)
+            else:
+                rect[0] = 0.0
+                rect[1] = 0.0
+                rect[2] = aframe[act, 0]
+                rect[3] = aframe[act, 1]
+                srate[j, k] = 0.0
+            gx = arho[act] + margin + rect[0] * abs(rect[2]) + rect[1] * abs(rect[3])
+            gy = arho[act] + margin + rect[0] * abs(rect[3]) + rect[1] * abs(rect[2])
+            saabb[j, k, 0] -= gx
+            saabb[j, k, 1] += gx
+            saabb[j, k, 2] -= gy
+            saabb[j, k, 3] += gy
+
+
+@njit(cache=True, nogil=True)
+def _group_box(eaabb, evalid, order, g0: int, g1: int, k: int, first, pairs: bool, edge: float, gbox) -> bool:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Union of the slab-k boxes of the group's live plans into ``gbox``; False if none is live."""
+    gbox[0] = INF
+    gbox[1] = -INF
+    gbox[2] = INF
+    gbox[3] = -INF
+    live = False
+    for gi in range(g0, g1):
+        p = order[gi]
+        if not evalid[p, k] or (not pairs and first[p] < edge):
+            continue
+        live = True
+        gbox[0] = min(gbox[0], eaabb[p, k, 0])
+        gbox[1] = max(gbox[1], eaabb[p, k, 1])
+        gbox[2] = min(gbox[2], eaabb[p, k, 2])
+        gbox[3] = max(gbox[3], eaabb[p, k, 3])
+    return live
+
+
+@njit(cache=True, nogil=True)
+def _mark_group(groups, order, g: int, edges, eaabb, evalid, saabb, svalid, needed) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Mark the slot-slabs that reach group g's box: only those get full bounds."""
+    gbox = np.empty(4)
+    no_first = np.zeros(1)
+    for k in range(edges.shape[0] - 1):
+        if not _group_box(eaabb, evalid, order, groups[g], groups[g + 1], k, no_first, True, 0.0, gbox):
+            continue
+        for j in range(saabb.shape[0]):
+            if svalid[j, k] and _aabb_overlap(gbox, saabb[j, k]):
+                needed[j, k] = True
+
+
+@njit(cache=True, nogil=True)
+def _needed_slot_bounds(scene, j0: int, j1: int, edges, mats, horizon: float, needed, sbound) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Full bounds of the needed slot-slabs of slots j0..j1-1; returns how many have an undefined heading."""
+    smi, smf, smc, smw, sstart, send = scene[8], scene[9], scene[10], scene[11], scene[13], scene[14]
+    work = np.zeros((8, _width(scene)))
+    degenerate = 0
+    for j in range(j0, j1):
+        for k in range(edges.shape[0] - 1):
+            if not needed[j, k]:
+                continue
+            a = max(edges[k], sstart[j])
+            b = min(edges[k + 1], send[j])
+            shared = (smi[j, 0] == 0 and smf[j, 0] == horizon and smf[j, 1] == 0.0
+                      and a == edges[k] and b == edges[k + 1])
+            if not mover_bound(smi, smf, smc, smw, j, a, b, work, sbound[j, k], mats, k if shared else -1):
+                degenerate += 1
+    return degenerate
+
+
 @njit(cache=True, nogil=True, inline="always")
 def _aabb_overlap(a: NDArrayFloat, b: NDArrayFloat) -> bool:
     return a[0] <= b[1] and b[0] <= a[1] and a[2] <= b[3] and b[2] <= a[3]
@@ -558,10 +665,13 @@ def _aabb_overlap(a: NDArrayFloat, b: NDArrayFloat) -> bool:
 @njit(cache=True, nogil=True)
 def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     scene, g, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
-    ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid,
+    ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
     first, first_actor, first_mode, pair_first, mode_first, degenerate,
 ):
-    """Earliest contacts of the plans of group g (slab by slab, earliest first)."""
+    """Earliest contacts of the plans of group g (slab by slab, earliest first).
+
+    ``eaabb``/``saabb`` may be the cheap boxes; ``sbound`` must hold the full bound of every slot-slab
+    that reaches the group's box; plan bounds are computed here on first use (``edone``)."""
     emi, emf, emc, emw, ecore, erho, estart, eend = (scene[0], scene[1], scene[2], scene[3], scene[4], scene[5],
                                                      scene[6], scene[7])
     smi, smf, smc, smw, sact, sstart, send = scene[8], scene[9], scene[10], scene[11], scene[12], scene[13], scene[14]
@@ -576,25 +686,10 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
     g0 = groups[g]
     g1 = groups[g + 1]
     best_slot = np.full(g1 - g0, -1, dtype=np.int64)
+    work = buf[0]
     for k in range(n_slabs):
         # the group's box in this slab, then the slots that reach it
-        gbox[0] = INF
-        gbox[1] = -INF
-        gbox[2] = INF
-        gbox[3] = -INF
-        live = False
-        for gi in range(g0, g1):
-            p = order[gi]
-            if not evalid[p, k]:
-                continue
-            if not pairs and first[p] < edges[k]:
-                continue
-            live = True
-            gbox[0] = min(gbox[0], eaabb[p, k, 0])
-            gbox[1] = max(gbox[1], eaabb[p, k, 1])
-            gbox[2] = min(gbox[2], eaabb[p, k, 2])
-            gbox[3] = max(gbox[3], eaabb[p, k, 3])
-        if not live:
+        if not _group_box(eaabb, evalid, order, g0, g1, k, first, pairs, edges[k], gbox):
             continue
         n_cand = 0
         for j in range(n_slots):
@@ -626,6 +721,11 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
                     continue
                 if not _aabb_overlap(eaabb[p, k], saabb[j, k]):
                     continue
+                if not edone[p, k]:  # the plan's full bound, on first use (this thread owns the plan)
+                    pa = max(edges[k], estart[p])
+                    pb = min(edges[k + 1], eend[p])
+                    mover_bound(emi, emf, emc, emw, p, pa, pb, work, ebound[p, k], buf[12], -1)
+                    edone[p, k] = True
                 gap = bound_gap(ebound[p, k], ecore[p], 4, 0.0, erho[p], buf[10],
                                 sbound[j, k], ahull[act], ahull_n[act], ahull_r[act], acrho[act],
                                 srect[j, k]) - 2.0 * margin
@@ -793,22 +893,63 @@ def slab_bounds_parallel(scene, edges, margin, mats, horizon, ebound, eaabb, sbo
 
 
 @njit(cache=True, nogil=True)
+def lazy_bounds_serial(scene, edges, margin, mats, horizon, groups, order, eaabb, evalid, sbound, saabb, srect, srate, svalid, needed):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Cheap swept boxes of every mover, then full bounds of the slot-slabs some plan group reaches;
+    returns the undefined-heading count. Plan bounds are left to the contact search."""
+    _cheap_plan_boxes(scene, 0, scene[4].shape[0], edges, margin, eaabb, evalid)
+    _cheap_slot_boxes(scene, 0, scene[12].shape[0], edges, margin, saabb, srect, srate, svalid)
+    for g in range(groups.shape[0] - 1):
+        _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, needed)
+    return _needed_slot_bounds(scene, 0, scene[12].shape[0], edges, mats, horizon, needed, sbound)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def lazy_bounds_parallel(scene, edges, margin, mats, horizon, groups, order, eaabb, evalid, sbound, saabb, srect, srate, svalid, needed):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Parallel twin of :func:`lazy_bounds_serial`."""
+    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
+    n_plans = a4.shape[0]
+    n_slots = a12.shape[0]
+    n_pc = (n_plans + BOUND_CHUNK - 1) // BOUND_CHUNK
+    n_sc = (n_slots + BOUND_CHUNK - 1) // BOUND_CHUNK
+    for c in prange(n_pc + n_sc):
+        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+               a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        if c < n_pc:
+            _cheap_plan_boxes(sc1, c * BOUND_CHUNK, min(n_plans, (c + 1) * BOUND_CHUNK), edges, margin, eaabb, evalid)
+        else:
+            i = c - n_pc
+            _cheap_slot_boxes(sc1, i * BOUND_CHUNK, min(n_slots, (i + 1) * BOUND_CHUNK), edges, margin,
+                              saabb, srect, srate, svalid)
+    # marking writes only True: concurrent groups cannot conflict
+    for g in prange(groups.shape[0] - 1):
+        _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, needed)
+    counts = np.zeros(n_sc, dtype=np.int64)
+    for c in prange(n_sc):
+        sc2 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
+               a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        counts[c] = _needed_slot_bounds(sc2, c * BOUND_CHUNK, min(n_slots, (c + 1) * BOUND_CHUNK), edges, mats,
+                                        horizon, needed, sbound)
+    return counts.sum()
+
+
+@njit(cache=True, nogil=True)
 def contact_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     scene, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
-    ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid,
+    ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
     first, first_actor, first_mode, pair_first, mode_first, degenerate,
 ):
     """Certified continuous contact search (see :func:`polycheck.checking.check`), serial."""
     for g in range(groups.shape[0] - 1):
         _contact_group(scene, g, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
-                       ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid,
+                       ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
                        first, first_actor, first_mode, pair_first, mode_first, degenerate)
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def contact_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     scene, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
-    ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid,
+    ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
     first, first_actor, first_mode, pair_first, mode_first, degenerate,
 ):
     """Parallel twin of :func:`contact_serial` (prange over plan groups)."""
@@ -818,7 +959,7 @@ def contact_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
         sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
               a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
         _contact_group(sc1, g, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
-                       ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid,
+                       ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
                        first, first_actor, first_mode, pair_first, mode_first, degenerate)
 
 

@@ -99,7 +99,8 @@ def _bernstein(
         work[row, i] = acc
 
 
-def bernstein_matrices(edges: NDArrayFloat, horizon: float, size: int) -> NDArrayFloat:
+@njit(cache=True, nogil=True)
+def bernstein_matrices(edges: NDArrayFloat, horizon: float, size: int) -> NDArrayFloat:  # pragma: no cover - compiled
     """``(S, 2 size, 2 size, 2 size)``: per slab ``[edges[k], edges[k + 1]]`` (seconds, tau = t / horizon)
     and degree d, the matrix taking power coefficients to Bernstein control points on the slab."""
     n_slabs = edges.shape[0] - 1
@@ -108,13 +109,15 @@ def bernstein_matrices(edges: NDArrayFloat, horizon: float, size: int) -> NDArra
     work = np.zeros((8, width + 2))
     unit = np.zeros((1, width))
     for k in range(n_slabs):
-        ta, tb = edges[k] / horizon, edges[k + 1] / horizon
+        ta = edges[k] / horizon
+        tb = edges[k + 1] / horizon
         for d in range(width):
             for n in range(d + 1):
                 unit[0, :] = 0.0
                 unit[0, n] = 1.0
                 to_bernstein(unit, 0, 0, d, ta, tb, work, 0)
-                mats[k, d, : d + 1, n] = work[0, : d + 1]
+                for i in range(d + 1):
+                    mats[k, d, i, n] = work[0, i]
     return mats
 
 
@@ -393,6 +396,53 @@ def mover_bound(  # type: ignore[no-untyped-def]  # pragma: no cover
     out[11] = vymax
     out[12] = omega
     return half < math.pi
+
+
+@njit(cache=True, nogil=True)
+def path_box(mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, out: NDArrayFloat) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """World AABB ``(xmin, xmax, ymin, ymax)`` of mover j's reference point over ``[a, b]``: the box of the
+    Bernstein control points of (x, y) (waypoints: of the polyline's points). Cheaper than a bound."""
+    if mi[j, 0] == 0:
+        size = mc.shape[1] // 10
+        ta = (a - mf[j, 1]) / mf[j, 0]
+        tb = (b - mf[j, 1]) / mf[j, 0]
+        d = mi[j, 1]
+        to_bernstein(mc, j, 0, d, ta, tb, work, 0)
+        to_bernstein(mc, j, size, d, ta, tb, work, 1)
+        out[0] = math.inf
+        out[1] = -math.inf
+        out[2] = math.inf
+        out[3] = -math.inf
+        for i in range(d + 1):
+            out[0] = min(out[0], work[0, i])
+            out[1] = max(out[1], work[0, i])
+            out[2] = min(out[2], work[1, i])
+            out[3] = max(out[3], work[1, i])
+        return
+    count = mi[j, 3]
+    if count == 1:
+        out[0] = out[1] = mw[j, 0, 1]
+        out[2] = out[3] = mw[j, 0, 2]
+        return
+    a = a - mf[j, 1]
+    b = b - mf[j, 1]
+    i0 = waypoint_segment(mw, j, count, a)
+    i1 = waypoint_segment(mw, j, count, b)
+    fa = min(1.0, max(0.0, (a - mw[j, i0, 0]) / (mw[j, i0 + 1, 0] - mw[j, i0, 0])))
+    fb = min(1.0, max(0.0, (b - mw[j, i1, 0]) / (mw[j, i1 + 1, 0] - mw[j, i1, 0])))
+    xa = mw[j, i0, 1] + fa * (mw[j, i0 + 1, 1] - mw[j, i0, 1])
+    ya = mw[j, i0, 2] + fa * (mw[j, i0 + 1, 2] - mw[j, i0, 2])
+    xb = mw[j, i1, 1] + fb * (mw[j, i1 + 1, 1] - mw[j, i1, 1])
+    yb = mw[j, i1, 2] + fb * (mw[j, i1 + 1, 2] - mw[j, i1, 2])
+    out[0] = min(xa, xb)
+    out[1] = max(xa, xb)
+    out[2] = min(ya, yb)
+    out[3] = max(ya, yb)
+    for i in range(i0 + 1, i1 + 1):
+        out[0] = min(out[0], mw[j, i, 1])
+        out[1] = max(out[1], mw[j, i, 1])
+        out[2] = min(out[2], mw[j, i, 2])
+        out[3] = max(out[3], mw[j, i, 2])
 
 
 @njit(cache=True, nogil=True)

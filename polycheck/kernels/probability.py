@@ -81,20 +81,17 @@ def _scale_max(scene, j: int, a: float, b: float, work: NDArrayFloat) -> float: 
 
 
 @njit(cache=True, nogil=True)
-def _instant_probability(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, p: int, j: int, t: float, margin: float, best: float, floor: float, buf, px, py, pts, hull,
-) -> tuple[float, int]:
-    """``(probability at t or 0 when provably <= max(floor, best), integrals evaluated)``."""
-    ecore, sact = scene[4], scene[12]
-    pstart, vstart, prad, verts, arho, aframe = scene[16], scene[17], scene[18], scene[19], scene[20], scene[29]
-    ep, sp = buf[4], buf[11]
+def _instant_bound(scene, p: int, j: int, t: float, margin: float, ep, sp, px, py) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Upper bound of the collision probability at t: the mass of the region's bounding box in the scale
+    frame (the ego box's corners grown by the actor's bounding radius and 2 margin). Leaves the poses in
+    ``ep``, ``sp``."""
+    ecore, sact, arho, aframe = scene[4], scene[12], scene[20], scene[29]
     mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
-    ok = mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
+    mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
     bx, by = _scale_at(scene, j, t)
     act = sact[j]
     fc = aframe[act, 0]
     fs = aframe[act, 1]
-    # cheap bound: the ego box's AABB grown by the actor's bounding radius and 2 margin
     xmin = math.inf
     xmax = -math.inf
     ymin = math.inf
@@ -117,11 +114,25 @@ def _instant_probability(  # type: ignore[no-untyped-def]  # pragma: no cover - 
     py[2] = ymax + grow
     px[3] = xmin - grow
     py[3] = ymax + grow
-    if laplace_tail_bound(px, py, 4, 0.0, bx, by) <= max(floor, best):
-        return 0.0, 0
+    return laplace_tail_bound(px, py, 4, 0.0, bx, by)
+
+
+@njit(cache=True, nogil=True)
+def _instant_probability(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    scene, p: int, j: int, t: float, margin: float, best: float, floor: float, buf, px, py, pts, hull,
+) -> tuple[float, int]:
+    """``(probability at t or 0 when provably <= max(floor, best), integrals evaluated)``."""
+    ecore, sact = scene[4], scene[12]
+    pstart, vstart, prad, verts, arho, aframe = scene[16], scene[17], scene[18], scene[19], scene[20], scene[29]
+    ep, sp = buf[4], buf[11]
+    mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
+    ok = mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
+    bx, by = _scale_at(scene, j, t)
+    act = sact[j]
+    fc = aframe[act, 0]
+    fs = aframe[act, 1]
     integrals = 0
     value = 0.0
-    n_pieces = pstart[act + 1] - pstart[act]
     for q in range(pstart[act], pstart[act + 1]):
         if ok:
             n = vstart[q + 1] - vstart[q]
@@ -162,8 +173,6 @@ def _instant_probability(  # type: ignore[no-untyped-def]  # pragma: no cover - 
         value = max(value, piece)
         if not ok:
             break
-    if n_pieces == 0:
-        return 0.0, 0
     return (value if value > floor else 0.0), integrals
 
 
@@ -185,19 +194,23 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
     py = np.zeros(256)
     pts = np.zeros((256, 2))
     hull = np.zeros((256, 2))
+    cand_t = np.zeros(grid.shape[0] + 1)
+    cand_b = np.zeros(grid.shape[0] + 1)
     for gi in range(groups[g], groups[g + 1]):
         p = order[gi]
         for j in range(n_slots):
             if not hasconf[j]:
                 continue
             act = sact[j]
-            best = 0.0
-            # the contact instant first: usually the maximum, so it prunes the rest
+            # the instants whose cheap bound exceeds the floor (the contact instant included)
+            n = 0
             tc = contact[p, act]
             if tc < math.inf:
-                value, count = _instant_probability(scene, p, j, tc, margin, best, floor, buf, px, py, pts, hull)
-                integrals[p] += count
-                best = max(best, value)
+                bound = _instant_bound(scene, p, j, tc, margin, buf[4], buf[11], px, py)
+                if bound > floor:
+                    cand_t[n] = tc
+                    cand_b[n] = bound
+                    n += 1
             for k in range(n_slabs):
                 if not (svalid[j, k] and evalid[p, k]):
                     continue
@@ -212,15 +225,33 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
                 dx = max(0.0, max(bd[0] - hx - eaabb[p, k, 1], eaabb[p, k, 0] - bd[0] - hx))
                 dy = max(0.0, max(bd[1] - hy - eaabb[p, k, 3], eaabb[p, k, 2] - bd[1] - hy))
                 gap = math.sqrt(dx * dx + dy * dy) - arho[act] - margin
-                if gap > 0.0 and 2.0 * math.exp(-gap / (SQRT2 * smax[j, k])) <= max(floor, best):
+                if gap > 0.0 and 2.0 * math.exp(-gap / (SQRT2 * smax[j, k])) <= floor:
                     continue
                 for i in range(grid_lo[k], grid_hi[k]):
                     t = grid[i]
                     if t < a or t > b:
                         continue
-                    value, count = _instant_probability(scene, p, j, t, margin, best, floor, buf, px, py, pts, hull)
-                    integrals[p] += count
-                    best = max(best, value)
+                    bound = _instant_bound(scene, p, j, t, margin, buf[4], buf[11], px, py)
+                    if bound > floor:
+                        cand_t[n] = t
+                        cand_b[n] = bound
+                        n += 1
+            # exact integrals in decreasing order of the bound, until no bound can beat the best value
+            best = 0.0
+            while n > 0:
+                top = 0
+                for i in range(1, n):
+                    if cand_b[i] > cand_b[top]:
+                        top = i
+                if cand_b[top] <= best:
+                    break
+                value, count = _instant_probability(scene, p, j, cand_t[top], margin, best, floor, buf, px, py,
+                                                    pts, hull)
+                integrals[p] += count
+                best = max(best, value)
+                n -= 1
+                cand_t[top] = cand_t[n]
+                cand_b[top] = cand_b[n]
             slot_prob[p, j] = best
 
 
