@@ -1,0 +1,74 @@
+"""Fixtures of the model tests: the repo's sample, tiny window sets and a tiny trained checkpoint.
+
+Everything here reads only files in the repository (``data/sample``), never ``../shared``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from polycheck_model.data import WindowConfig, Windows, load_or_make_splits, make_windows, split_table  # noqa: E402
+
+from polycheck.tracks import TrackTable, read_tracks  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+SAMPLE_TABLE = REPO / "data" / "sample" / "ngsim_tracks.csv.gz"
+#: Scenes of the sample used for the tiny runs (a few scenes keep window building under a second).
+TINY_SCENES = 2
+
+
+@pytest.fixture(autouse=True)
+def _one_thread() -> None:
+    torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="session")
+def sample_table() -> TrackTable:
+    """The repo's NGSIM table (all 2,369 tracks)."""
+    return read_tracks(SAMPLE_TABLE)
+
+
+@pytest.fixture(scope="session")
+def tiny_table(sample_table: TrackTable) -> TrackTable:
+    """A few scenes of each split of the committed NGSIM split."""
+    splits = load_or_make_splits(sample_table, None, "vehicle")
+    long_tracks: dict[str, int] = {}
+    for track in sample_table.iter_tracks():
+        long_tracks[track.scene_id] = long_tracks.get(track.scene_id, 0) + int(track.duration >= 5.0)
+    keep = []
+    for name in ("train", "val", "test"):
+        scenes = sorted(
+            (s for s, split in splits.scenes.items() if split == name), key=lambda s: (-long_tracks[s], s)
+        )
+        keep += scenes[: TINY_SCENES if name == "train" else 1]
+    return sample_table.select(scene_ids=keep)
+
+
+@pytest.fixture(scope="session")
+def tiny_windows(tiny_table: TrackTable, sample_table: TrackTable) -> dict[str, Windows]:
+    """4 s windows of the tiny table, per split."""
+    parts = split_table(tiny_table, load_or_make_splits(sample_table, None, "vehicle"))
+    return {k: make_windows(v, WindowConfig(horizon_s=4.0), "vehicle") for k, v in parts.items()}
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoint(tmp_path_factory: pytest.TempPathFactory, tiny_windows: dict[str, Windows]) -> Path:
+    """A P2 model (6 modes, 4 s) trained for 2 epochs on the tiny windows."""
+    from polycheck_model.checkpoint import save_checkpoint
+    from polycheck_model.network import ModelConfig
+    from polycheck_model.training import TrainConfig, train
+
+    result = train(
+        ModelConfig(hidden=32),
+        tiny_windows["train"],
+        tiny_windows["val"],
+        TrainConfig(epochs=2, batch_size=64, patience=5),
+        progress=False,
+    )
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, result.network, {"note": "tiny test model"})
+    return path
