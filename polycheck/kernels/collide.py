@@ -408,6 +408,29 @@ def _advance_box(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def _box_clearance(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    emi, emf, emc, emw, ecore, smi, smf, smc, smw, abox, act: int, p: int, j: int, t: float,
+    ep: NDArrayFloat, sp: NDArrayFloat,
+) -> tuple[float, float, float, float]:
+    """Exact clearance of a plain box actor (no margin, no confidence region) at t, with the best
+    separating-axis gap and its axis ``(distance, gap, ex, ey)``; distance -1 when the slot's heading is
+    undefined at t (the caller then takes the general path)."""
+    mover_pose(emi, emf, emc, emw, p, t, ep)
+    if not mover_pose(smi, smf, smc, smw, j, t, sp):
+        return -1.0, 0.0, 1.0, 0.0
+    off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
+    cx = ep[0] + ep[2] * off
+    cy = ep[1] + ep[3] * off
+    h = 0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0])
+    w = ecore[p, 0, 1]
+    gap, ex, ey = box_gap(cx, cy, ep[2], ep[3], h, w, sp[0], sp[1], sp[2], sp[3], abox[act, 0], abox[act, 1])
+    if gap <= 0.0:
+        return 0.0, gap, ex, ey
+    dist = box_distance(cx, cy, ep[2], ep[3], h, w, sp[0], sp[1], sp[2], sp[3], abox[act, 0], abox[act, 1])
+    return dist, gap, ex, ey
+
+
+@njit(cache=True, nogil=True)
 def _first_contact_box(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox,
     act: int, p: int, j: int, a: float, b: float, be: NDArrayFloat, bs: NDArrayFloat, tol: float,
@@ -770,12 +793,15 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
     swept-region separation and ``c(mid) - V w / 2`` (clearance cannot shrink faster than the relative
     speed bound V); the upper bound is the best exact clearance found so far. Plans with a contact get 0.
     """
-    ecore, erho, estart, eend = scene[4], scene[5], scene[6], scene[7]
-    sact, sstart, send = scene[12], scene[13], scene[14]
-    ahull, ahull_n, ahull_r, acrho = scene[21], scene[22], scene[23], scene[30]
+    emi, emf, emc, emw, ecore, erho, estart, eend = (scene[0], scene[1], scene[2], scene[3], scene[4], scene[5],
+                                                     scene[6], scene[7])
+    smi, smf, smc, smw, sact, sstart, send = scene[8], scene[9], scene[10], scene[11], scene[12], scene[13], scene[14]
+    ahull, ahull_n, ahull_r, acrho, abox = scene[21], scene[22], scene[23], scene[30], scene[31]
+    plain = scene[24] == 0.0 and margin == 0.0
     n_slabs = edges.shape[0] - 1
     n_slots = sact.shape[0]
     buf = _buffers(_width(scene))
+    ep, sp = buf[11], buf[4]
     lo_stack = np.empty(STACK)
     hi_stack = np.empty(STACK)
     n_cand_max = n_slabs * n_slots
@@ -834,11 +860,26 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
                 hi = hi_stack[top]
                 top -= 1
                 mid = 0.5 * (lo + hi)
-                value, _, _ = clearance_at(scene, p, j, mid, margin, True, buf)
+                value = -1.0
+                axis_low = -INF
+                if plain and abox[act, 0] > 0.0:
+                    value, gap, ex, ey = _box_clearance(emi, emf, emc, emw, ecore, smi, smf, smc, smw, abox, act,
+                                                        p, j, mid, ep, sp)
+                    if value >= 0.0 and speed < INF:
+                        # along the fixed axis e the gap shrinks no faster than the closing speed along e
+                        be = ebound[p, k]
+                        bs = sbound[j, k]
+                        closing = (max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex)
+                                   + max((be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey))
+                        spin = be[12] * erho[p] + bs[12] * acrho[act]
+                        axis_low = gap - (abs(closing) + spin) * 0.5 * (hi - lo)
+                if value < 0.0:
+                    value, _, _ = clearance_at(scene, p, j, mid, margin, True, buf)
                 value = max(value, 0.0)
                 if value < best:
                     best = value
                 bound_low = value - speed * 0.5 * (hi - lo) if speed < INF else -INF
+                bound_low = max(bound_low, axis_low)
                 if bound_low >= best - 0.01 or hi - lo < 1e-9:
                     continue
                 if speed == INF:

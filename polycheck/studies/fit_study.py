@@ -63,17 +63,19 @@ def window_of(t: NDArrayFloat, poses: NDArrayFloat, horizon: float) -> tuple[NDA
 
     None when the track is shorter than ``horizon``. A tolerance of a quarter of the smallest step absorbs
     timestamps that are not exactly uniform (SinD's 100.1 ms steps; the SinD CommonRoad files' 0.5 s steps
-    with a 0.1 s step at each window boundary), so the last time may exceed ``horizon`` slightly; the fit
-    then uses it as its horizon.
+    with a 0.1 s step at each window boundary): the window runs through the first sample at or after
+    ``horizon - tol``, so on sparse tracks it may end slightly after ``horizon``; the fit then uses that
+    last time as its horizon.
     """
     if t.shape[0] < 2:
         return None
     tol = 0.25 * float(np.min(np.diff(t)))
     rel = t - t[0]
-    if rel[-1] < horizon - tol:
+    reach = np.flatnonzero(rel >= horizon - tol)
+    if reach.size == 0:
         return None
-    keep = rel <= horizon + tol
-    return rel[keep], poses[keep]
+    end = int(reach[0]) + 1  # through the first sample that reaches the horizon (sparse tracks overshoot)
+    return rel[:end], poses[:end]
 
 
 def window_features(times: NDArrayFloat, poses: NDArrayFloat) -> dict[str, float]:
@@ -281,7 +283,7 @@ def plot_worst(ws: WindowSet, out_dir: Path, degree: int = 2) -> Path:
         ax.fill(*recorded[k].T, fc="none", ec="k", lw=0.6)
         ax.fill(*fitted[k].T, fc="none", ec="C3", lw=0.6)
     ax.plot(poses[:, 0], poses[:, 1], "k.", ms=2, label="recorded (every 0.5 s)")
-    dense = np.linspace(0, ws.horizon, 400)
+    dense = np.linspace(0, float(times[-1]), 400)
     ax.plot(*traj.values(dense)[:, :2].T, "C3-", lw=1, label=f"P{degree} fit")
     ax.set_aspect("equal")
     ax.legend(fontsize=8)
