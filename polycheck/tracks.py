@@ -826,7 +826,8 @@ def write_tracks(table: TrackTable, path: str | Path) -> None:
 
 
 def _write_csv(table: TrackTable, handle: IO[str]) -> None:
-    writer = csv.writer(handle, lineterminator="\n")
+    # CRLF records (RFC 4180): the writer then quotes any field holding \r or \n, so ids round-trip
+    writer = csv.writer(handle, lineterminator="\r\n")
     writer.writerow(COLUMNS)
     floats = [[repr(v) for v in getattr(table, name).tolist()] for name in _FLOAT_COLUMNS]
     strings = [getattr(table, name).tolist() for name in _STRING_COLUMNS]
