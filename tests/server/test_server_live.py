@@ -14,7 +14,7 @@ import httpx
 import msgpack
 from server_support import REPO, LiveServer, mixed_request, variant
 
-README = REPO / "server" / "README_SECTION.md"  # moves to README.md with the service section
+README = REPO / "README.md"
 
 
 def _requests() -> list[dict[str, Any]]:
