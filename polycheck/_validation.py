@@ -8,13 +8,14 @@ argument, the offending index and what was expected, so a caller can find the ba
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from polycheck._typing import ArrayLike, NDArrayBool, NDArrayFloat
 
 
-def format_index(index: Sequence[int] | np.ndarray) -> str:
+def format_index(index: Sequence[Any] | np.ndarray) -> str:
     """Render an array index as ``[i, j, k]``."""
     return "[" + ", ".join(str(int(i)) for i in index) + "]"
 
@@ -62,7 +63,9 @@ def as_float_array(
         raise TypeError(f"{name}: expected a real numeric array, got dtype {raw.dtype}")
     array = np.array(raw, dtype=np.float64, order="C", copy=True if copy else None)
     if shape is not None:
-        ok = array.ndim == len(shape) and all(s is None or s == n for s, n in zip(shape, array.shape))
+        ok = array.ndim == len(shape) and all(
+            s is None or s == n for s, n in zip(shape, array.shape, strict=True)
+        )
         if not ok:
             expected = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
             raise ValueError(f"{name}: expected shape {expected}, got {array.shape}")
@@ -71,7 +74,7 @@ def as_float_array(
     if trailing is not None:
         k = len(trailing)
         ok = array.ndim >= k and all(
-            s is None or s == n for s, n in zip(trailing, array.shape[array.ndim - k :])
+            s is None or s == n for s, n in zip(trailing, array.shape[array.ndim - k :], strict=True)
         )
         if not ok:
             expected = "(..., " + ", ".join("*" if s is None else str(s) for s in trailing) + ")"

@@ -74,7 +74,7 @@ def power_to_bernstein(coeffs: NDArrayFloat) -> NDArrayFloat:
     for i in range(d + 1):
         for j in range(i + 1):
             matrix[i, j] = comb(i, j) / comb(d, j)
-    return np.einsum("ij,...j->...i", matrix, a)
+    return np.asarray(np.einsum("ij,...j->...i", matrix, a), dtype=np.float64)
 
 
 def bernstein_to_power(control: NDArrayFloat) -> NDArrayFloat:
@@ -85,7 +85,7 @@ def bernstein_to_power(control: NDArrayFloat) -> NDArrayFloat:
     for j in range(d + 1):
         for i in range(j + 1):
             matrix[j, i] = comb(d, j) * comb(j, i) * (-1.0) ** (j - i)
-    return np.einsum("ji,...i->...j", matrix, b)
+    return np.asarray(np.einsum("ji,...i->...j", matrix, b), dtype=np.float64)
 
 
 def bernstein_on_interval(coeffs: NDArrayFloat, tau0: float, tau1: float) -> NDArrayFloat:

@@ -71,16 +71,24 @@ class CheckResult:
 def _threads(threads: int | None) -> int:
     import numba
 
-    if threads is None:  # numba's default (NUMBA_NUM_THREADS: the cores), read without starting its threads
-        return int(numba.config.NUMBA_NUM_THREADS)
+    cores = int(getattr(numba.config, "NUMBA_NUM_THREADS"))  # noqa: B009  (no stubs; reading it starts no threads)
+    if threads is None:  # numba's default: the cores
+        return cores
     if not isinstance(threads, int) or threads < 1:
         raise ValueError(f"threads = {threads!r}: expected a positive int or None")
-    return min(threads, int(numba.config.NUMBA_NUM_THREADS))
+    return min(threads, cores)
 
 
 def _validate(
-    pred: Any, plans: Any, times: ArrayLike | None, plan_time_offset: float, margin: float,
-    confidence: float | None, min_probability: float, tol: float, clearance_cap: float,
+    pred: Any,
+    plans: Any,
+    times: ArrayLike | None,
+    plan_time_offset: float,
+    margin: float,
+    confidence: float | None,
+    min_probability: float,
+    tol: float,
+    clearance_cap: float,
 ) -> tuple[NDArrayFloat | None, float, float, float | None, float, float, float]:
     if not isinstance(pred, Predictions):
         raise TypeError(f"pred: expected polycheck.Predictions, got {type(pred).__name__}")
@@ -232,17 +240,46 @@ def check(
     if backend == "fcl":
         from polycheck.fcl_backend import check_fcl
 
-        return check_fcl(pred, plans, times=instants, plan_time_offset=offset, margin=m, confidence=conf,
-                         min_probability=minp, probability=probability, clearance=clearance, pairs=pairs,
-                         detail=detail, static=static, tol=tolerance, clearance_cap=cap, dt=dt)
+        return check_fcl(
+            pred,
+            plans,
+            times=instants,
+            plan_time_offset=offset,
+            margin=m,
+            confidence=conf,
+            min_probability=minp,
+            probability=probability,
+            clearance=clearance,
+            pairs=pairs,
+            detail=detail,
+            static=static,
+            tol=tolerance,
+            clearance_cap=cap,
+            dt=dt,
+        )
     non_native = [a for a, shape in enumerate(pred.shapes) if not is_native(shape)]
     if non_native:
         from polycheck.fcl_backend import check_mixed
 
-        return check_mixed(pred, plans, non_native, times=instants, plan_time_offset=offset, margin=m,
-                           confidence=conf, min_probability=minp, probability=probability, clearance=clearance,
-                           pairs=pairs, detail=detail, static=static, tol=tolerance, clearance_cap=cap, dt=dt,
-                           threads=threads)
+        return check_mixed(
+            pred,
+            plans,
+            non_native,
+            times=instants,
+            plan_time_offset=offset,
+            margin=m,
+            confidence=conf,
+            min_probability=minp,
+            probability=probability,
+            clearance=clearance,
+            pairs=pairs,
+            detail=detail,
+            static=static,
+            tol=tolerance,
+            clearance_cap=cap,
+            dt=dt,
+            threads=threads,
+        )
     from polycheck.static import static_pieces
 
     pieces, owner = static_pieces(static)
@@ -251,20 +288,39 @@ def check(
         part = pred.participating(minp) & ~pred._has_scale
         if part.any():
             a, mode = (int(i) for i in np.argwhere(part)[0])
-            raise ValueError(f"confidence: actor {a} ({pred.ids[a]!r}) mode {mode} has no scales (log_scale/scales)")
+            raise ValueError(
+                f"confidence: actor {a} ({pred.ids[a]!r}) mode {mode} has no scales (log_scale/scales)"
+            )
     if probability:
         part = pred.participating(minp) & ~pred._has_scale
         if part.any():
             a, mode = (int(i) for i in np.argwhere(part)[0])
-            raise ValueError(f"probability: actor {a} ({pred.ids[a]!r}) mode {mode} has no scales (log_scale/scales)")
+            raise ValueError(
+                f"probability: actor {a} ({pred.ids[a]!r}) mode {mode} has no scales (log_scale/scales)"
+            )
     scene = build_scene(pred, plans, offset, minp, pieces, kappa)
     n_threads = _threads(threads)
     timing: dict[str, float] = {"prepare": 1e3 * (_time.perf_counter() - started)}
     step = as_scalar("dt", dt)
     if probability and not step > 0:
         raise ValueError(f"dt = {step!r}: expected > 0 seconds")
-    result = _run(scene, plans, offset, instants, m, tolerance, pairs, detail, clearance, cap, n_threads, timing,
-                  owner, pred._prob if probability else None, step)
+    result = _run(
+        scene,
+        plans,
+        offset,
+        instants,
+        m,
+        tolerance,
+        pairs,
+        detail,
+        clearance,
+        cap,
+        n_threads,
+        timing,
+        owner,
+        pred._prob if probability else None,
+        step,
+    )
     result.actor_ids = pred.ids
     timing["total"] = 1e3 * (_time.perf_counter() - started)
     result.timing_ms = timing
@@ -272,9 +328,21 @@ def check(
 
 
 def _run(
-    scene: Scene, plans: EgoPlans, offset: float, instants: NDArrayFloat | None, margin: float, tol: float,
-    pairs: bool, detail: bool, clearance: bool, cap: float, n_threads: int, timing: dict[str, float],
-    owner: list[int], mode_prob: NDArrayFloat | None, dt: float,
+    scene: Scene,
+    plans: EgoPlans,
+    offset: float,
+    instants: NDArrayFloat | None,
+    margin: float,
+    tol: float,
+    pairs: bool,
+    detail: bool,
+    clearance: bool,
+    cap: float,
+    n_threads: int,
+    timing: dict[str, float],
+    owner: list[int],
+    mode_prob: NDArrayFloat | None,
+    dt: float,
 ) -> CheckResult:
     import time as _time
 
@@ -296,7 +364,7 @@ def _run(
     total_degenerate = 0
     if n_plans and n_all:
         horizon = scene.horizon
-        n_slabs = max(1, int(math.ceil(horizon / SLAB_SECONDS - 1e-9)))
+        n_slabs = max(1, math.ceil(horizon / SLAB_SECONDS - 1e-9))
         edges = np.minimum(np.arange(n_slabs + 1) * SLAB_SECONDS, horizon)
         edges[-1] = horizon
         groups, order = plan_groups(plans, offset)
@@ -327,29 +395,97 @@ def _run(
                 if (clearance and instants is None) or mode_prob is not None:
                     # clearance and probability read every bound: compute them all
                     bounds = collide.slab_bounds_parallel if parallel else collide.slab_bounds_serial
-                    degenerate_bounds = bounds(scene.arrays, edges, margin, mats, scene.poly_horizon, ebound, eaabb,
-                                               sbound, saabb, srect, srate, svalid, evalid)
+                    degenerate_bounds = bounds(
+                        scene.arrays,
+                        edges,
+                        margin,
+                        mats,
+                        scene.poly_horizon,
+                        ebound,
+                        eaabb,
+                        sbound,
+                        saabb,
+                        srect,
+                        srate,
+                        svalid,
+                        evalid,
+                    )
                     edone[:] = True
                 else:
                     # the contact search alone: cheap boxes, full bounds only where a plan group reaches
                     needed = np.zeros((n_slots, n_slabs), dtype=np.bool_)
                     lazy = collide.lazy_bounds_parallel if parallel else collide.lazy_bounds_serial
-                    degenerate_bounds = lazy(scene.arrays, edges, margin, mats, scene.poly_horizon, groups, order,
-                                             eaabb, evalid, sbound, saabb, srect, srate, svalid, needed)
+                    degenerate_bounds = lazy(
+                        scene.arrays,
+                        edges,
+                        margin,
+                        mats,
+                        scene.poly_horizon,
+                        groups,
+                        order,
+                        eaabb,
+                        evalid,
+                        sbound,
+                        saabb,
+                        srect,
+                        srate,
+                        svalid,
+                        needed,
+                    )
                 timing["bounds"] = 1e3 * (_time.perf_counter() - t0)
             if instants is None:
                 total_degenerate += degenerate_bounds
                 t1 = _time.perf_counter()
                 kernel = collide.contact_parallel if parallel else collide.contact_serial
-                kernel(scene.arrays, edges, groups, order, n_modes, margin, tol, tol * 2.0**-20, pairs, detail,
-                       ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
-                       first, first_actor, first_mode, pair_first, mode_first, degenerate)
+                kernel(
+                    scene.arrays,
+                    edges,
+                    groups,
+                    order,
+                    n_modes,
+                    margin,
+                    tol,
+                    tol * 2.0**-20,
+                    pairs,
+                    detail,
+                    ebound,
+                    eaabb,
+                    sbound,
+                    saabb,
+                    srect,
+                    srate,
+                    svalid,
+                    evalid,
+                    edone,
+                    first,
+                    first_actor,
+                    first_mode,
+                    pair_first,
+                    mode_first,
+                    degenerate,
+                )
                 timing["kernel"] = 1e3 * (_time.perf_counter() - t1)
                 if clearance:
                     t2 = _time.perf_counter()
                     ck = collide.clearance_parallel if parallel else collide.clearance_serial
-                    ck(scene.arrays, edges, groups, order, margin, cap, first,
-                       ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, clear)
+                    ck(
+                        scene.arrays,
+                        edges,
+                        groups,
+                        order,
+                        margin,
+                        cap,
+                        first,
+                        ebound,
+                        eaabb,
+                        sbound,
+                        saabb,
+                        srect,
+                        srate,
+                        svalid,
+                        evalid,
+                        clear,
+                    )
                     timing["clearance"] = 1e3 * (_time.perf_counter() - t2)
             else:
                 from polycheck.kernels import discrete
@@ -365,11 +501,35 @@ def _run(
                 sdefined = np.ones((n_slots, n_t), dtype=np.bool_)
                 srect = np.zeros((n_slots, n_t, 2))
                 saabb = np.zeros((n_slots, n_chunks, 4))
-                kernel = discrete.discrete_parallel if parallel else discrete.discrete_serial
+                kernel_d = discrete.discrete_parallel if parallel else discrete.discrete_serial
                 t0 = _time.perf_counter()
-                kernel(scene.arrays, np.ascontiguousarray(instants), groups, order, n_modes, margin, pairs, detail,
-                       clearance, cap, epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
-                       first, first_actor, first_mode, pair_first, mode_first, degenerate, clear)
+                kernel_d(
+                    scene.arrays,
+                    np.ascontiguousarray(instants),
+                    groups,
+                    order,
+                    n_modes,
+                    margin,
+                    pairs,
+                    detail,
+                    clearance,
+                    cap,
+                    epose,
+                    eok,
+                    eaabb,
+                    spose,
+                    sok,
+                    sdefined,
+                    srect,
+                    saabb,
+                    first,
+                    first_actor,
+                    first_mode,
+                    pair_first,
+                    mode_first,
+                    degenerate,
+                    clear,
+                )
                 timing["kernel"] = 1e3 * (_time.perf_counter() - t0)
             if mode_prob is not None:
                 from polycheck.kernels import probability as pk
@@ -386,8 +546,25 @@ def _run(
                 grid_hi[-1] = np.searchsorted(grid, edges[-1], side="right")
                 smax = np.ones((n_slots, n_slabs))
                 kernel_p = pk.probability_parallel if parallel else pk.probability_serial
-                kernel_p(scene.arrays, groups, order, edges, grid, grid_lo, grid_hi, margin, PROBABILITY_FLOOR,
-                         contact, sbound, svalid, evalid, eaabb, smax, slot_prob, integrals)
+                kernel_p(
+                    scene.arrays,
+                    groups,
+                    order,
+                    edges,
+                    grid,
+                    grid_lo,
+                    grid_hi,
+                    margin,
+                    PROBABILITY_FLOOR,
+                    contact,
+                    sbound,
+                    svalid,
+                    evalid,
+                    eaabb,
+                    smax,
+                    slot_prob,
+                    integrals,
+                )
                 timing["probability"] = 1e3 * (_time.perf_counter() - t3)
         finally:
             if parallel:
@@ -408,7 +585,7 @@ def _run(
             keep3[rows, first_actor[rows], first_mode[rows]] = True
             mode_first = np.where(keep3, mode_first, np.inf)
     is_static = first_actor >= n_actors
-    owner_arr = np.array(owner + [-1], dtype=np.int64)
+    owner_arr = np.array([*owner, -1], dtype=np.int64)
     static_idx = np.where(is_static, owner_arr[np.clip(first_actor - n_actors, 0, None)], -1)
     n_obstacles = max(owner) + 1 if owner else 0
     static_first = np.full((n_plans, n_obstacles), np.inf)
@@ -447,4 +624,3 @@ def _run(
         degenerate_heading_intervals=total_degenerate,
         integrals=int(integrals.sum()),
     )
-

@@ -74,5 +74,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         hint = f" (pip install 'polycheck[{command.extra}]')" if command.extra else ""
         print(f"polycheck {name}: a dependency is missing: {exc}{hint}", file=sys.stderr)
         return 1
-
-

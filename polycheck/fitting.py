@@ -9,6 +9,7 @@ box is centred on its centroid, that objective splits exactly into a centroid te
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, overload
 
 import numpy as np
 
@@ -91,7 +92,9 @@ def _cross_product_start(design: NDArrayFloat, theta: NDArrayFloat, w: NDArrayFl
     null space holds every ``q(tau) (s, c)``; the member most aligned with the recorded headings is taken.
     """
     root = np.sqrt(w)[:, None]
-    system = np.concatenate([np.cos(theta)[:, None] * design, -np.sin(theta)[:, None] * design], axis=1) * root
+    system = (
+        np.concatenate([np.cos(theta)[:, None] * design, -np.sin(theta)[:, None] * design], axis=1) * root
+    )
     _, sigma, vt = np.linalg.svd(system, full_matrices=True)
     sigma = np.concatenate([sigma, np.zeros(vt.shape[0] - sigma.shape[0])])
     null = vt[sigma <= max(sigma[0] * 1e-10, sigma[-1])].T  # (2D, m), m >= 1
@@ -153,10 +156,12 @@ def _refine_heading(
         norm2 = s * s + c * c
         half = 0.5 * _wrap(np.arctan2(s, c) - theta)
         dtheta = np.concatenate([(c / norm2)[:, None] * design, (-s / norm2)[:, None] * design], axis=1)
-        jac = np.vstack([
-            (root * 0.5 * np.cos(half))[:, None] * dtheta,
-            (2.0 / len(s)) * np.concatenate([s @ design, c @ design])[None, :],
-        ])
+        jac = np.vstack(
+            [
+                (root * 0.5 * np.cos(half))[:, None] * dtheta,
+                (2.0 / len(s)) * np.concatenate([s @ design, c @ design])[None, :],
+            ]
+        )
         residual = np.concatenate([root * np.sin(half), [np.mean(norm2) - 1.0]])
         u, sigma, vt = np.linalg.svd(jac, full_matrices=False)
         projected = u.T @ residual
@@ -182,6 +187,40 @@ def _refine_heading(
         if converged:
             break
     return params, cost, accepted
+
+
+@overload
+def fit(
+    times: ArrayLike,
+    poses: ArrayLike,
+    degree: int,
+    extent: ArrayLike | None = ...,
+    weights: ArrayLike | None = ...,
+    scales: ArrayLike | None = ...,
+    *,
+    horizon: float | None = ...,
+    scale_degree: int = ...,
+    refine: bool = ...,
+    max_iterations: int = ...,
+    return_info: Literal[False] = ...,
+) -> PolyTrajectory: ...
+
+
+@overload
+def fit(
+    times: ArrayLike,
+    poses: ArrayLike,
+    degree: int,
+    extent: ArrayLike | None = ...,
+    weights: ArrayLike | None = ...,
+    scales: ArrayLike | None = ...,
+    *,
+    horizon: float | None = ...,
+    scale_degree: int = ...,
+    refine: bool = ...,
+    max_iterations: int = ...,
+    return_info: Literal[True],
+) -> tuple[PolyTrajectory, FitInfo]: ...
 
 
 def fit(
@@ -222,14 +261,15 @@ def fit(
     normalised. The linear start fits ``s`` to ``sin theta_t`` and ``c`` to ``cos theta_t`` by least
     squares (the paper's plain method); damped Gauss–Newton then refines it with the scale gauge fixed
     (``mean_t(s^2 + c^2) = 1``), accepting only steps that lower the objective, so the refined objective
-    never exceeds the linear start's. A second start (the unit-norm ``(s, c)`` whose cross product with the
-    recorded heading vectors is least, exact for polynomial data) and a third (the constant mean heading)
-    are refined too, and the best kept. Every accepted point keeps ``|(s, c)| >= 1e-2`` (with
-    ``mean(s^2 + c^2) = 1``) at the samples and three points between each pair: left alone, the normalised objective
-    can pull (s, c) through the origin to fake a heading jump (stop-and-go, reversing), and the fit would
-    have an undefined heading there. A start that violates the floor is skipped — so when the linear start
-    itself passes (near) the origin, the result may exceed its objective: the only exception. Headings are unwrapped first. Samples whose yaw is NaN (pedestrians)
-    do not enter the heading term; with no yaw at all the heading is the constant 0.
+    never exceeds the linear start's. A second start (the unit-norm ``(s, c)`` whose cross product with
+    the recorded heading vectors is least, exact for polynomial data) and a third (the constant mean
+    heading) are refined too, and the best kept. Every accepted point keeps ``|(s, c)| >= 1e-2`` (with
+    ``mean(s^2 + c^2) = 1``) at the samples and three points between each pair: left alone, the normalised
+    objective can pull (s, c) through the origin to fake a heading jump (stop-and-go, reversing), and the
+    fit would have an undefined heading there. A start that violates the floor is skipped — so when the
+    linear start itself passes (near) the origin, the result may exceed its objective: the only exception.
+    Headings are unwrapped first. Samples whose yaw is NaN (pedestrians) do not enter the heading term;
+    with no yaw at all the heading is the constant 0.
 
     Data sampled from a trajectory of degree <= ``degree`` is reproduced (to about 1e-9 m at the corners).
 
@@ -326,7 +366,8 @@ def fit(
         if np.count_nonzero(wb) < degree + 1:
             raise ValueError(
                 f"poses: series {format_index(np.unravel_index(b, batch_shape))} has a known yaw at only "
-                f"{np.count_nonzero(wb)} weighted samples; degree {degree} needs {degree + 1} (or none at all)"
+                f"{np.count_nonzero(wb)} weighted samples; degree {degree} needs {degree + 1} "
+                "(or none at all)"
             )
         # Work in an orthonormal basis of the samples (Q of the power basis): well conditioned at any
         # degree; the power coefficients are recovered with R at the end.
@@ -334,7 +375,9 @@ def fit(
         th, wk = theta[known], wb[known]
         # the samples and three points inside every gap between them
         tau_k = t[known] / T
-        fine = np.concatenate([tau_k, (tau_k[:-1, None] + np.diff(tau_k)[:, None] * np.array([0.25, 0.5, 0.75])).ravel()])
+        fine = np.concatenate(
+            [tau_k, (tau_k[:-1, None] + np.diff(tau_k)[:, None] * np.array([0.25, 0.5, 0.75])).ravel()]
+        )
         dense = np.linalg.solve(r.T, basis.vandermonde(fine, degree).T).T  # s, c on the fine grid
         sol = _weighted_lstsq(q, np.stack([np.sin(th), np.cos(th)], axis=1), wk)
         params = _normalise_gauge(np.concatenate([sol[:, 0], sol[:, 1]]), q)
@@ -346,8 +389,11 @@ def fit(
             # whose heading is defined on the fine grid are refined (the constant one always is)
             mean_dir = np.arctan2(np.sum(wk * np.sin(th)), np.sum(wk * np.cos(th)))
             ones = q.T @ np.ones(q.shape[0])
-            starts = [params, _cross_product_start(q, th, wk),
-                      _normalise_gauge(np.concatenate([np.sin(mean_dir) * ones, np.cos(mean_dir) * ones]), q)]
+            starts = [
+                params,
+                _cross_product_start(q, th, wk),
+                _normalise_gauge(np.concatenate([np.sin(mean_dir) * ones, np.cos(mean_dir) * ones]), q),
+            ]
             best_cost = np.inf
             for start in starts:
                 if _min_norm(start, dense) < HEADING_NORM_FLOOR:
@@ -367,17 +413,23 @@ def fit(
     if scales is not None:
         sc = as_float_array("scales", scales, trailing=(n_samples, None))
         if sc.shape[:-2] != batch_shape or sc.shape[-1] not in (2, 4):
-            raise ValueError(f"scales: expected shape {(*batch_shape, n_samples, 'C')} with C in (2, 4), got {sc.shape}")
+            raise ValueError(
+                f"scales: expected shape {(*batch_shape, n_samples, 'C')} with C in (2, 4), got {sc.shape}"
+            )
         if (sc <= 0).any():
             index = first_true_index(sc <= 0)
             raise ValueError(f"scales{format_index(index)} = {float(sc[index])!r}: expected > 0")
         if not 0 <= scale_degree <= basis.MAX_DEGREE or n_samples < scale_degree + 1:
-            raise ValueError(f"scale_degree = {scale_degree}: expected 0..{min(basis.MAX_DEGREE, n_samples - 1)}")
+            raise ValueError(
+                f"scale_degree = {scale_degree}: expected 0..{min(basis.MAX_DEGREE, n_samples - 1)}"
+            )
         n_comp = sc.shape[-1]
         flat_sc = np.log(sc.reshape(batch, n_samples, n_comp)).transpose(1, 0, 2).reshape(n_samples, -1)
         ls = _weighted_lstsq(basis.vandermonde(t / T, scale_degree), flat_sc, w)
-        log_scale = ls.reshape(scale_degree + 1, batch, n_comp).transpose(1, 2, 0).reshape(
-            *batch_shape, n_comp, scale_degree + 1
+        log_scale = (
+            ls.reshape(scale_degree + 1, batch, n_comp)
+            .transpose(1, 2, 0)
+            .reshape(*batch_shape, n_comp, scale_degree + 1)
         )
 
     traj = PolyTrajectory(mean.reshape(*batch_shape, 4, degree + 1), T, log_scale)
@@ -429,7 +481,9 @@ def corner_errors(
     recorded = _recorded_corners(pose_arr, ext)
     err = np.linalg.norm(fitted - recorded, axis=-1)
     centre = np.linalg.norm(traj.values(t)[..., :2] - pose_arr[..., :2], axis=-1)
-    return np.where(np.isfinite(pose_arr[..., 2])[..., None], err, centre[..., None])
+    return np.asarray(
+        np.where(np.isfinite(pose_arr[..., 2])[..., None], err, centre[..., None]), dtype=np.float64
+    )
 
 
 def max_corner_error(

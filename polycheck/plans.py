@@ -10,6 +10,7 @@ maps them onto the prediction's.
 from __future__ import annotations
 
 from collections.abc import Sequence
+
 import numpy as np
 
 from polycheck import basis
@@ -24,7 +25,9 @@ def _per_plan(name: str, value: ArrayLike, n_plans: int, trailing: tuple[int, ..
     try:
         return np.array(np.broadcast_to(arr, (n_plans, *trailing)), dtype=np.float64)
     except ValueError as exc:
-        raise ValueError(f"{name}: expected shape {trailing or '()'} or {(n_plans, *trailing)}, got {arr.shape}") from exc
+        raise ValueError(
+            f"{name}: expected shape {trailing or '()'} or {(n_plans, *trailing)}, got {arr.shape}"
+        ) from exc
 
 
 class EgoPlans:
@@ -92,7 +95,7 @@ class EgoPlans:
         nan_rows = np.isnan(pose_arr).any(axis=-1)
         index = np.arange(n_points)
         if end_time is None:
-            count = np.where(nan_rows.any(axis=1), nan_rows.argmax(axis=1), n_points).astype(np.int64)
+            count = np.where(np.any(nan_rows, axis=1), np.argmax(nan_rows, axis=1), n_points).astype(np.int64)
         else:
             ends = _per_plan("end_time", end_time, n_plans)
             valid = np.isfinite(t) & (t <= ends[:, None] + 1e-9)
@@ -110,8 +113,10 @@ class EgoPlans:
         bad_p = ~np.isfinite(pose_arr) if full else inside[:, :, None] & ~np.isfinite(pose_arr)
         if bad_p.any():
             p, i, c = first_true_index(bad_p)
-            raise ValueError(f"poses[{p}, {i}, {c}] = {float(pose_arr[p, i, c])!r}: expected a finite number "
-                             "(NaN only as padding after the plan's end)")
+            raise ValueError(
+                f"poses[{p}, {i}, {c}] = {float(pose_arr[p, i, c])!r}: expected a finite number "
+                "(NaN only as padding after the plan's end)"
+            )
         if end_time is None:
             after = ~inside & np.isfinite(pose_arr).any(axis=-1)
             if after.any():
@@ -122,7 +127,9 @@ class EgoPlans:
             steps_ok |= ~inside[:, 1:]
         if not steps_ok.all():
             p, i = first_true_index(~steps_ok)
-            raise ValueError(f"times[{p}, {i + 1}] = {float(t[p, i + 1])!r} s: expected strictly increasing times")
+            raise ValueError(
+                f"times[{p}, {i + 1}] = {float(t[p, i + 1])!r} s: expected strictly increasing times"
+            )
         last = count - 1
         rows = np.arange(n_plans)
         if (count == n_points).all():  # the common case: no padding
@@ -131,7 +138,9 @@ class EgoPlans:
         else:  # padding repeats each plan's last waypoint (never read past the plan's end)
             gather = np.minimum(index[None, :], last[:, None])
             wp_times = np.take_along_axis(np.where(inside, t, 0.0), gather, axis=1)
-            wp_poses = np.take_along_axis(np.where(inside[:, :, None], pose_arr, 0.0), gather[:, :, None], axis=1)
+            wp_poses = np.take_along_axis(
+                np.where(inside[:, :, None], pose_arr, 0.0), gather[:, :, None], axis=1
+            )
         wp_poses[:, :, 2] = np.unwrap(wp_poses[:, :, 2], axis=1)  # shortest arc between waypoints
         start = wp_times[:, 0].copy()
         end = wp_times[rows, last].copy()
@@ -231,7 +240,7 @@ class EgoPlans:
     @property
     def kind(self) -> NDArrayInt:
         """``(P,)`` 0 = polynomial, 1 = waypoints."""
-        view = self._kind.view()
+        view: NDArrayInt = self._kind.view()
         view.flags.writeable = False
         return view
 
@@ -280,7 +289,10 @@ class EgoPlans:
         out = EgoPlans()
         out._kind, out._extent, out._ref_offset = self._kind[idx], self._extent[idx], self._ref_offset[idx]
         out._mean, out._poly_horizon = self._mean[idx], self._poly_horizon[idx]
-        out._wp_times, out._wp_poses, out._wp_count = self._wp_times[idx], self._wp_poses[idx], self._wp_count[idx]
+        out._wp_times, out._wp_poses, out._wp_count = (
+            self._wp_times[idx],
+            self._wp_poses[idx],
+            self._wp_count[idx],
+        )
         out._start, out._end = self._start[idx], self._end[idx]
         return out
-

@@ -24,7 +24,14 @@ import numpy as np
 
 from polycheck import basis
 from polycheck._typing import ArrayLike, NDArrayFloat, NDArrayInt
-from polycheck._validation import as_float_array, as_positive_float, as_scalar, first_true_index, format_index, readonly
+from polycheck._validation import (
+    as_float_array,
+    as_positive_float,
+    as_scalar,
+    first_true_index,
+    format_index,
+    readonly,
+)
 from polycheck.shapes import Box, Shape, as_shape, extent_of
 
 POLY, WAYPOINTS = 0, 1
@@ -77,7 +84,9 @@ def _check_probabilities(prob: NDArrayFloat, name: str = "prob") -> None:
     bad = (prob < 0) | (prob > 1)
     if bad.any():
         index = first_true_index(bad)
-        raise ValueError(f"{name}{format_index(index)} = {float(prob[index])!r}: expected a probability in [0, 1]")
+        raise ValueError(
+            f"{name}{format_index(index)} = {float(prob[index])!r}: expected a probability in [0, 1]"
+        )
     sums = prob.sum(axis=1)
     over = sums > 1 + PROBABILITY_SUM_SLACK
     if over.any():
@@ -140,7 +149,8 @@ class Predictions:
             ls = as_float_array("log_scale", log_scale, copy=True)
             if ls.ndim != 4 or ls.shape[:2] != (n_actors, n_modes) or ls.shape[2] not in (2, 4):
                 raise ValueError(
-                    f"log_scale: expected shape ({n_actors}, {n_modes}, C, k + 1) with C in (2, 4), got {ls.shape}"
+                    f"log_scale: expected shape ({n_actors}, {n_modes}, C, k + 1) with C in (2, 4), "
+                    f"got {ls.shape}"
                 )
             if not 1 <= ls.shape[-1] <= basis.MAX_DEGREE + 1:
                 raise ValueError(f"log_scale: degree must be in 0..{basis.MAX_DEGREE}, got shape {ls.shape}")
@@ -186,7 +196,11 @@ class Predictions:
             else:
                 shape_list.append(as_shape(f"shapes[{a}]", given))
                 ext[a] = extent_of(shape_list[-1])
-        frame = np.zeros(n_actors) if scale_frame is None else as_float_array("scale_frame", scale_frame, copy=True)
+        frame = (
+            np.zeros(n_actors)
+            if scale_frame is None
+            else as_float_array("scale_frame", scale_frame, copy=True)
+        )
         if frame.shape != (n_actors,):
             try:
                 frame = np.array(np.broadcast_to(frame, (n_actors,)), dtype=np.float64)
@@ -273,14 +287,24 @@ class Predictions:
         n_actors = len(actors)
         for a, actor in enumerate(actors):
             if not isinstance(actor, Actor):
-                raise TypeError(f"actors[{a}]: expected polycheck.predictions.Actor, got {type(actor).__name__}")
+                raise TypeError(
+                    f"actors[{a}]: expected polycheck.predictions.Actor, got {type(actor).__name__}"
+                )
             if len(actor.modes) == 0:
                 raise ValueError(f"actors[{a}].modes: expected at least one mode")
         n_modes = max((len(actor.modes) for actor in actors), default=1)
-        poly_modes = [(a, m, mode) for a, actor in enumerate(actors) for m, mode in enumerate(actor.modes)
-                      if isinstance(mode, PolyMode)]
-        wp_modes = [(a, m, mode) for a, actor in enumerate(actors) for m, mode in enumerate(actor.modes)
-                    if isinstance(mode, WaypointMode)]
+        poly_modes = [
+            (a, m, mode)
+            for a, actor in enumerate(actors)
+            for m, mode in enumerate(actor.modes)
+            if isinstance(mode, PolyMode)
+        ]
+        wp_modes = [
+            (a, m, mode)
+            for a, actor in enumerate(actors)
+            for m, mode in enumerate(actor.modes)
+            if isinstance(mode, WaypointMode)
+        ]
         for a, actor in enumerate(actors):
             for m, mode in enumerate(actor.modes):
                 if not isinstance(mode, (PolyMode, WaypointMode)):
@@ -295,13 +319,18 @@ class Predictions:
         for a, m, mode in poly_modes:
             arr = as_float_array(f"actors[{a}].modes[{m}].mean", mode.mean, trailing=(4, None))
             if arr.ndim != 2 or not 1 <= arr.shape[1] <= basis.MAX_DEGREE + 1:
-                raise ValueError(f"actors[{a}].modes[{m}].mean: expected shape (4, d + 1), d in 0..8, got {arr.shape}")
+                raise ValueError(
+                    f"actors[{a}].modes[{m}].mean: expected shape (4, d + 1), d in 0..8, got {arr.shape}"
+                )
             means[(a, m)] = arr
             size = max(size, arr.shape[1])
             if mode.log_scale is not None:
                 ls = as_float_array(f"actors[{a}].modes[{m}].log_scale", mode.log_scale)
                 if ls.ndim != 2 or ls.shape[0] not in (2, 4) or not 1 <= ls.shape[1] <= basis.MAX_DEGREE + 1:
-                    raise ValueError(f"actors[{a}].modes[{m}].log_scale: expected shape (C, k + 1), C in (2, 4), got {ls.shape}")
+                    raise ValueError(
+                        f"actors[{a}].modes[{m}].log_scale: expected shape (C, k + 1), C in (2, 4), "
+                        f"got {ls.shape}"
+                    )
                 log_scales[(a, m)] = ls
                 ls_size = max(ls_size, ls.shape[1])
                 ls_components.add(ls.shape[0])
@@ -347,7 +376,9 @@ class Predictions:
         self._wp_times = np.zeros((n_actors, n_modes, n_points))
         self._wp_poses = np.zeros((n_actors, n_modes, n_points, 3))
         self._wp_count = np.zeros((n_actors, n_modes), dtype=np.int64)
-        self._wp_scales = np.ones((n_actors, n_modes, n_points, 2)) if any(v[2] is not None for v in wp.values()) else None
+        self._wp_scales = (
+            np.ones((n_actors, n_modes, n_points, 2)) if any(v[2] is not None for v in wp.values()) else None
+        )
         self._start = np.zeros((n_actors, n_modes))
         self._end = np.full((n_actors, n_modes), 0.0 if T is None else T)
         for (a, m), arr in means.items():
@@ -392,7 +423,11 @@ class Predictions:
         n_points = max(p._wp_times.shape[-1] for p in sets)
         scaled = [p for p in sets if p._log_scale is not None]
         ls_size = max((p._log_scale.shape[-1] for p in scaled if p._log_scale is not None), default=1)
-        components = 4 if scaled and all(p._log_scale is not None and p._log_scale.shape[2] == 4 for p in scaled) else 2
+        components = (
+            4
+            if scaled and all(p._log_scale is not None and p._log_scale.shape[2] == 4 for p in scaled)
+            else 2
+        )
         any_wp_scales = any(p._wp_scales is not None for p in sets)
 
         def pad(arr: NDArrayFloat, shape: tuple[int, ...], fill: float = 0.0) -> NDArrayFloat:
@@ -400,12 +435,13 @@ class Predictions:
             out[tuple(slice(0, n) for n in arr.shape)] = arr
             return out
 
-        parts: dict[str, list[Any]] = {k: [] for k in (
-            "kind", "mean", "ph", "ls", "has", "wt", "wp", "wc", "ws", "start", "end", "prob")}
+        parts: dict[str, list[Any]] = {
+            k: [] for k in ("kind", "mean", "ph", "ls", "has", "wt", "wp", "wc", "ws", "start", "end", "prob")
+        }
         for p in sets:
             a = p.n_actors
             mean = pad(p._mean, (a, n_modes, 4, size))
-            mean[:, p.n_modes:, 3, 0] = 1.0
+            mean[:, p.n_modes :, 3, 0] = 1.0
             parts["mean"].append(mean)
             parts["kind"].append(pad(p._kind.astype(np.float64), (a, n_modes)).astype(np.int64))
             parts["ph"].append(pad(p._poly_horizon, (a, n_modes), 1.0))
@@ -470,8 +506,10 @@ class Predictions:
 
     def __repr__(self) -> str:
         n_wp = int((self._kind == WAYPOINTS).sum())
-        return (f"Predictions(actors={self.n_actors}, modes={self.n_modes}, degree={self._mean.shape[-1] - 1}, "
-                f"waypoint_slots={n_wp}, horizon={self._horizon})")
+        return (
+            f"Predictions(actors={self.n_actors}, modes={self.n_modes}, degree={self._mean.shape[-1] - 1}, "
+            f"waypoint_slots={n_wp}, horizon={self._horizon})"
+        )
 
     @property
     def horizon(self) -> float:
@@ -516,7 +554,7 @@ class Predictions:
     @property
     def kind(self) -> NDArrayInt:
         """``(A, M)`` 0 = polynomial slot, 1 = waypoint slot."""
-        view = self._kind.view()
+        view: NDArrayInt = self._kind.view()
         view.flags.writeable = False
         return view
 
@@ -538,14 +576,15 @@ class Predictions:
             ls = None
             if self._log_scale is not None and self._has_scale[actor, mode]:
                 ls = self._log_scale[actor, mode]
-            return PolyTrajectory(self._mean[actor, mode], float(self._poly_horizon[actor, mode]), ls,
-                                  self._scale_frame[actor])
+            return PolyTrajectory(
+                self._mean[actor, mode], float(self._poly_horizon[actor, mode]), ls, self._scale_frame[actor]
+            )
         k = int(self._wp_count[actor, mode])
         return WaypointTrajectory(self._wp_times[actor, mode, :k], self._wp_poses[actor, mode, :k])
 
     def pose(self, actor: int, mode: int, t: ArrayLike) -> NDArrayFloat:
         """``(n, 3)`` [x, y, yaw] of one slot at times ``t`` (s) inside its validity interval."""
-        return self.trajectory(actor, mode).pose(t)
+        return np.asarray(self.trajectory(actor, mode).pose(t), dtype=np.float64)
 
     def select(self, actors: Sequence[int] | NDArrayInt) -> Predictions:
         """A prediction set with only the given actors (indices into this one), in that order."""
@@ -553,12 +592,23 @@ class Predictions:
         if idx.size and (idx.min() < -self.n_actors or idx.max() >= self.n_actors):
             raise ValueError(f"actors: indices must be in [0, {self.n_actors}), got {idx.tolist()}")
         out = Predictions.__new__(Predictions)
-        out._init_common(self._prob[idx], self._extent[idx], self._scale_frame[idx],
-                         [self._ids[i] for i in idx], [self._shapes[i] for i in idx], len(idx), self.n_modes)
+        out._init_common(
+            self._prob[idx],
+            self._extent[idx],
+            self._scale_frame[idx],
+            [self._ids[i] for i in idx],
+            [self._shapes[i] for i in idx],
+            len(idx),
+            self.n_modes,
+        )
         out._kind, out._mean, out._poly_horizon = self._kind[idx], self._mean[idx], self._poly_horizon[idx]
         out._log_scale = None if self._log_scale is None else self._log_scale[idx]
         out._has_scale = self._has_scale[idx]
-        out._wp_times, out._wp_poses, out._wp_count = self._wp_times[idx], self._wp_poses[idx], self._wp_count[idx]
+        out._wp_times, out._wp_poses, out._wp_count = (
+            self._wp_times[idx],
+            self._wp_poses[idx],
+            self._wp_count[idx],
+        )
         out._wp_scales = None if self._wp_scales is None else self._wp_scales[idx]
         out._start, out._end = self._start[idx], self._end[idx]
         out._horizon = self._horizon

@@ -43,7 +43,13 @@ def _plan_tables(plans: EgoPlans) -> tuple[MoverTable, NDArrayFloat, NDArrayFloa
         return cached  # type: ignore[no-any-return]
     n = plans.n_plans
     table = pack_movers(
-        plans._kind, plans._mean, plans._poly_horizon, np.zeros(n), plans._wp_times, plans._wp_poses, plans._wp_count
+        plans._kind,
+        plans._mean,
+        plans._poly_horizon,
+        np.zeros(n),
+        plans._wp_times,
+        plans._wp_poses,
+        plans._wp_count,
     )
     half = plans._extent / 2.0
     signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
@@ -55,7 +61,9 @@ def _plan_tables(plans: EgoPlans) -> tuple[MoverTable, NDArrayFloat, NDArrayFloa
     return cached
 
 
-def _shape_tables(shapes: tuple[Shape, ...]) -> tuple[list[list[tuple[NDArrayFloat, float]]], list[NDArrayFloat]]:
+def _shape_tables(
+    shapes: tuple[Shape, ...],
+) -> tuple[list[list[tuple[NDArrayFloat, float]]], list[NDArrayFloat]]:
     """Pieces and bounding hull of each shape (boxes and circles without a generic hull computation)."""
     pieces: list[list[tuple[NDArrayFloat, float]]] = []
     hulls: list[NDArrayFloat] = []
@@ -79,8 +87,18 @@ class _SlotTables:
     sact: NDArrayInt
     sstart: NDArrayFloat
     send: NDArrayFloat
-    shapes: tuple[NDArrayInt, NDArrayInt, NDArrayFloat, NDArrayFloat, NDArrayFloat, NDArrayFloat, NDArrayInt,
-                  NDArrayFloat, NDArrayFloat, NDArrayFloat]  # pstart, vstart, prad, verts, arho, ahull, ahull_n,
+    shapes: tuple[
+        NDArrayInt,
+        NDArrayInt,
+        NDArrayFloat,
+        NDArrayFloat,
+        NDArrayFloat,
+        NDArrayFloat,
+        NDArrayInt,
+        NDArrayFloat,
+        NDArrayFloat,
+        NDArrayFloat,
+    ]  # pstart, vstart, prad, verts, arho, ahull, ahull_n,
     # ahull_r, acrho, abox
     lsc: NDArrayFloat
     lsdeg: NDArrayInt
@@ -130,8 +148,9 @@ def _slot_tables(pred: Predictions, static_pieces: list[tuple[NDArrayFloat, floa
     if cached_shapes is None:
         cached_shapes = _shape_tables(pred.shapes)
         pred._shape_cache = cached_shapes  # type: ignore[attr-defined]
-    pieces = list(cached_shapes[0]) + [[(np.ascontiguousarray(core, dtype=np.float64), float(r))]
-                                       for core, r in static_pieces]
+    pieces = list(cached_shapes[0]) + [
+        [(np.ascontiguousarray(core, dtype=np.float64), float(r))] for core, r in static_pieces
+    ]
     hulls = list(cached_shapes[1]) + [core for core, _ in static_pieces]
     counts = np.array([len(plist) for plist in pieces], dtype=np.int64)
     pstart = np.zeros(n_all + 1, dtype=np.int64)
@@ -184,11 +203,21 @@ def _slot_tables(pred: Predictions, static_pieces: list[tuple[NDArrayFloat, floa
     aframe[:n_actors, 0] = np.cos(pred._scale_frame)
     aframe[:n_actors, 1] = np.sin(pred._scale_frame)
     poly = pred._poly_horizon[pred._kind == 0]
-    values, vcounts = np.unique(poly, return_counts=True) if poly.size else (np.array([horizon]), np.array([1]))
+    values, vcounts = (
+        np.unique(poly, return_counts=True) if poly.size else (np.array([horizon]), np.array([1]))
+    )
     tables = _SlotTables(
-        mover, sact, sstart, send,
+        mover,
+        sact,
+        sstart,
+        send,
         (pstart, vstart, prad, verts, arho, ahull, ahull_n, hull_r, acrho, abox),
-        lsc, lsdeg, wsc, hasconf, aframe, float(values[np.argmax(vcounts)]),
+        lsc,
+        lsdeg,
+        wsc,
+        hasconf,
+        aframe,
+        float(values[np.argmax(vcounts)]),
     )
     if not static_pieces:
         pred._kernel_tables = tables  # type: ignore[attr-defined]
@@ -223,11 +252,35 @@ def build_scene(
         active[(n_actors + s) * n_modes] = True
     pstart, vstart, prad, verts, arho, ahull, ahull_n, hull_r, acrho, abox = st.shapes
     arrays = (
-        emi, emf, emc, emw, ecore, erho, estart, eend,
-        *st.mover, st.sact, st.sstart, st.send, active,
-        pstart, vstart, prad, verts, arho,
-        ahull, ahull_n, hull_r,
-        float(kappa), st.lsc, st.lsdeg, st.wsc, st.hasconf, st.aframe, acrho, abox,
+        emi,
+        emf,
+        emc,
+        emw,
+        ecore,
+        erho,
+        estart,
+        eend,
+        *st.mover,
+        st.sact,
+        st.sstart,
+        st.send,
+        active,
+        pstart,
+        vstart,
+        prad,
+        verts,
+        arho,
+        ahull,
+        ahull_n,
+        hull_r,
+        float(kappa),
+        st.lsc,
+        st.lsdeg,
+        st.wsc,
+        st.hasconf,
+        st.aframe,
+        acrho,
+        abox,
     )
     return Scene(arrays, plans.n_plans, n_actors, n_static, n_modes, horizon, estart, eend, st.poly_horizon)
 
@@ -240,7 +293,7 @@ def plan_groups(plans: EgoPlans, offset: float, group_size: int = 16) -> tuple[N
     """
     cached = getattr(plans, "_group_cache", None)
     if cached is not None and cached[0] == group_size:
-        return cached[1], cached[2]  # type: ignore[no-any-return]
+        return cached[1], cached[2]
     n = plans.n_plans
     if n == 0:
         return np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64)
@@ -269,7 +322,7 @@ def plan_groups(plans: EgoPlans, offset: float, group_size: int = 16) -> tuple[N
         f = feats[idx]
         axis = int(np.argmax(f.max(axis=0) - f.min(axis=0)))
         ranked = idx[np.argsort(f[:, axis], kind="stable")]
-        half = int(math.ceil(len(ranked) / 2 / group_size)) * group_size  # keep groups full
+        half = math.ceil(len(ranked) / 2 / group_size) * group_size  # keep groups full
         split(ranked[:half])
         split(ranked[half:])
 

@@ -73,7 +73,10 @@ def convex_pieces(polygon: Any) -> list[NDArrayFloat]:
     if not isinstance(polygon, Polygon):
         raise TypeError(f"expected a shapely Polygon or MultiPolygon, got {type(polygon).__name__}")
     if polygon.is_empty or not polygon.is_valid or polygon.area <= 0:
-        raise ValueError(f"static obstacle: expected a valid polygon with positive area ({shapely.is_valid_reason(polygon)})")
+        raise ValueError(
+            "static obstacle: expected a valid polygon with positive area "
+            f"({shapely.is_valid_reason(polygon)})"
+        )
     shell = _drop_collinear(_ccw_ring(np.asarray(polygon.exterior.coords)))
     if not polygon.interiors and _is_convex(shell) and len(shell) <= MAX_NATIVE_VERTICES:
         return [shell]
@@ -123,7 +126,9 @@ def as_static(static: Any) -> StaticObstacles | None:
         return static
     if isinstance(static, (list, tuple)):
         return StaticObstacles(static)
-    raise TypeError(f"static: expected a list of shapely polygons or StaticObstacles, got {type(static).__name__}")
+    raise TypeError(
+        f"static: expected a list of shapely polygons or StaticObstacles, got {type(static).__name__}"
+    )
 
 
 def static_pieces(static: Any) -> tuple[list[tuple[NDArrayFloat, float]], list[int]]:

@@ -139,8 +139,13 @@ class PolyTrajectory:
         return self.batch_shape[0]
 
     def __repr__(self) -> str:
-        scales = "" if self._log_scale is None else f", scales C={self._log_scale.shape[-2]} k={self.scale_degree}"
-        return f"PolyTrajectory(batch_shape={self.batch_shape}, degree={self.degree}, horizon={self._horizon}{scales})"
+        scales = (
+            "" if self._log_scale is None else f", scales C={self._log_scale.shape[-2]} k={self.scale_degree}"
+        )
+        return (
+            f"PolyTrajectory(batch_shape={self.batch_shape}, degree={self.degree}, "
+            f"horizon={self._horizon}{scales})"
+        )
 
     def __getitem__(self, index: Any) -> PolyTrajectory:
         """Index the batch dimensions only (numpy semantics); the coefficient axes are never touched."""
@@ -156,7 +161,7 @@ class PolyTrajectory:
         )
 
     def padded(self, degree: int) -> PolyTrajectory:
-        """The same trajectories with the mean raised to ``degree`` by zero high-order coefficients (exact)."""
+        """The same trajectories, the mean raised to ``degree`` by zero high-order coefficients (exact)."""
         if not self.degree <= degree <= basis.MAX_DEGREE:
             raise ValueError(f"degree = {degree}: expected {self.degree}..{basis.MAX_DEGREE}")
         pad = [(0, 0)] * (self._mean.ndim - 1) + [(0, degree - self.degree)]
@@ -171,7 +176,9 @@ class PolyTrajectory:
         bad = (times < -TIME_SLACK) | (times > self._horizon + TIME_SLACK)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"{name}[{i}] = {float(times[i])!r} s: expected 0 <= t <= horizon = {self._horizon} s")
+            raise ValueError(
+                f"{name}[{i}] = {float(times[i])!r} s: expected 0 <= t <= horizon = {self._horizon} s"
+            )
         return np.clip(times, 0.0, self._horizon) / self._horizon
 
     # -- evaluation -------------------------------------------------------------------------------------
@@ -187,11 +194,13 @@ class PolyTrajectory:
         """
         tau = self._tau(t)
         coeffs = basis.derivative(self._mean, derivative, self._horizon) if derivative else self._mean
-        return np.einsum("...cj,nj->...nc", coeffs, basis.vandermonde(tau, self.degree))
+        return np.asarray(
+            np.einsum("...cj,nj->...nc", coeffs, basis.vandermonde(tau, self.degree)), dtype=np.float64
+        )
 
     @staticmethod
     def _heading_norm(vals: NDArrayFloat, t: ArrayLike, caller: str | None) -> NDArrayFloat:
-        """``(..., n)`` norm of ``(s, c)`` from ``values`` output; raises when ``caller`` is given and one is tiny."""
+        """``(..., n)`` norm of ``(s, c)`` from ``values`` output; a tiny one raises if ``caller`` is set."""
         norm = np.hypot(vals[..., 2], vals[..., 3])
         if caller is not None:
             tiny = norm < HEADING_NORM_MIN
@@ -244,7 +253,7 @@ class PolyTrajectory:
         return np.hypot(v[..., 0], v[..., 1])
 
     def heading_rate(self, t: ArrayLike) -> NDArrayFloat:
-        """``(..., n)`` d theta / dt in rad/s: ``(c s' - s c') / (s^2 + c^2)``; NaN where the heading is undefined."""
+        """``(..., n)`` d theta / dt in rad/s: ``(c s' - s c') / (s^2 + c^2)``; NaN where undefined."""
         vals = self.values(t)
         rates = self.values(t, 1)
         s, c = vals[..., 2], vals[..., 3]
@@ -254,7 +263,7 @@ class PolyTrajectory:
         return np.where(np.sqrt(norm2) < HEADING_NORM_MIN, np.nan, out)
 
     def curvature(self, t: ArrayLike) -> NDArrayFloat:
-        """``(..., n)`` path curvature ``(x' y'' - y' x'') / |v|^3`` in 1/m (positive turning left); NaN at rest."""
+        """``(..., n)`` curvature ``(x' y'' - y' x'') / |v|^3`` in 1/m (positive to the left); NaN at rest."""
         v = self.velocity(t)
         a = self.acceleration(t)
         speed = np.hypot(v[..., 0], v[..., 1])
@@ -284,7 +293,7 @@ class PolyTrajectory:
         """
         direction, _ = self._motion_direction(t)
         a = self.acceleration(t)
-        return np.einsum("...i,...i->...", a, direction)
+        return np.asarray(np.einsum("...i,...i->...", a, direction), dtype=np.float64)
 
     def lateral_acceleration(self, t: ArrayLike) -> NDArrayFloat:
         """``(..., n)`` ``(v x a) / |v|`` (= curvature · |v|^2) in m/s^2, positive to the left.
@@ -296,7 +305,7 @@ class PolyTrajectory:
         return direction[..., 0] * a[..., 1] - direction[..., 1] * a[..., 0]
 
     def lateral_speed(self, t: ArrayLike) -> NDArrayFloat:
-        """``(..., n)`` ``|v x h|`` in m/s with ``h = (cos theta, sin theta)``: sideslip speed; NaN where the heading is undefined."""
+        """``(..., n)`` sideslip speed ``|v x h|`` m/s, ``h = (cos theta, sin theta)``; NaN if undefined."""
         v = self.velocity(t)
         vals = self.values(t)
         s, c = vals[..., 2], vals[..., 3]
@@ -315,7 +324,9 @@ class PolyTrajectory:
             raise ValueError("scale: this PolyTrajectory has no log_scale")
         tau = self._tau(t)
         k = self._log_scale.shape[-1] - 1
-        return np.exp(np.einsum("...cj,nj->...nc", self._log_scale, basis.vandermonde(tau, k)))
+        return np.asarray(
+            np.exp(np.einsum("...cj,nj->...nc", self._log_scale, basis.vandermonde(tau, k))), dtype=np.float64
+        )
 
     def corners(self, t: ArrayLike, extent: ArrayLike) -> NDArrayFloat:
         """``(..., n, 4, 2)`` box corners in metres, counter-clockwise from front-left.
@@ -340,7 +351,9 @@ class PolyTrajectory:
         try:
             half = np.broadcast_to(ext, (*self.batch_shape, 2)) / 2.0
         except ValueError as exc:
-            raise ValueError(f"extent: expected shape (2,) or {(*self.batch_shape, 2)}, got {ext.shape}") from exc
+            raise ValueError(
+                f"extent: expected shape (2,) or {(*self.batch_shape, 2)}, got {ext.shape}"
+            ) from exc
         body = CORNER_SIGNS * half[..., None, None, :]  # (..., 1, 4, 2)
         bx, by = body[..., 0], body[..., 1]
         x = vals[..., 0, None] + cos[..., None] * bx - sin[..., None] * by
@@ -375,7 +388,9 @@ class PolyTrajectory:
             try:
                 parts.append(np.broadcast_to(arr, shape))
             except ValueError as exc:
-                raise ValueError(f"{name}: expected shape {shape} (or broadcastable), got {arr.shape}") from exc
+                raise ValueError(
+                    f"{name}: expected shape {shape} (or broadcastable), got {arr.shape}"
+                ) from exc
         tx, ty, yaw = parts
         cos, sin = np.cos(yaw)[..., None], np.sin(yaw)[..., None]
         m = self._mean

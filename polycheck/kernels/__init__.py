@@ -33,7 +33,7 @@ def _configure_cache() -> None:
     import numba
 
     # must run before any kernel module is imported: numba picks the cache directory at decoration time
-    numba.config.CACHE_DIR = _cache_dir()
+    setattr(numba.config, "CACHE_DIR", _cache_dir())  # noqa: B010  (numba.config has no stubs)
 
 
 _configure_cache()

@@ -42,7 +42,15 @@ import numpy as np
 from numba import njit, prange
 
 from polycheck._typing import NDArrayFloat
-from polycheck.kernels.geometry import box_distance, box_gap, minkowski_rect, place, polygon_distance, sat_best_axis, sat_gap
+from polycheck.kernels.geometry import (
+    box_distance,
+    box_gap,
+    minkowski_rect,
+    place,
+    polygon_distance,
+    sat_best_axis,
+    sat_gap,
+)
 from polycheck.kernels.motion import (
     BOUND_SIZE,
     bound_aabb,
@@ -177,7 +185,9 @@ def conf_bound(scene, j: int, a: float, b: float, work: NDArrayFloat, rect: NDAr
 
 
 @njit(cache=True, nogil=True)
-def _grow_by_rect(poly: NDArrayFloat, n: int, rect: NDArrayFloat, tmp: NDArrayFloat) -> int:  # pragma: no cover
+def _grow_by_rect(
+    poly: NDArrayFloat, n: int, rect: NDArrayFloat, tmp: NDArrayFloat
+) -> int:  # pragma: no cover
     """``poly ⊕ rect`` in place (no-op for a zero rectangle); returns the vertex count."""
     if rect[0] == 0.0 and rect[1] == 0.0:
         return n
@@ -190,8 +200,16 @@ def _grow_by_rect(poly: NDArrayFloat, n: int, rect: NDArrayFloat, tmp: NDArrayFl
 
 @njit(cache=True, nogil=True)
 def pose_clearance(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, p: int, j: int, ep: NDArrayFloat, sp: NDArrayFloat, ok: bool, rect: NDArrayFloat, margin: float,
-    exact: bool, buf,
+    scene,
+    p: int,
+    j: int,
+    ep: NDArrayFloat,
+    sp: NDArrayFloat,
+    ok: bool,
+    rect: NDArrayFloat,
+    margin: float,
+    exact: bool,
+    buf,
 ) -> float:
     """Clearance of plan p at pose ``ep`` and slot j at pose ``sp`` (both ``(x, y, cos, sin)``; ``ok`` False
     when the slot's heading is undefined: its circumscribed disc is used), with the confidence rectangle
@@ -206,9 +224,20 @@ def pose_clearance(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
     if ok and abox[act, 0] > 0.0 and rect[0] == 0.0 and rect[1] == 0.0:
         # fast path: two rectangles; the separating-axis gap is exact for overlap
         off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
-        gap, _, _ = box_gap(ep[0] + ep[2] * off, ep[1] + ep[3] * off, ep[2], ep[3],
-                            0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]), ecore[p, 0, 1],
-                            sp[0], sp[1], sp[2], sp[3], abox[act, 0], abox[act, 1])
+        gap, _, _ = box_gap(
+            ep[0] + ep[2] * off,
+            ep[1] + ep[3] * off,
+            ep[2],
+            ep[3],
+            0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]),
+            ecore[p, 0, 1],
+            sp[0],
+            sp[1],
+            sp[2],
+            sp[3],
+            abox[act, 0],
+            abox[act, 1],
+        )
         threshold = 2.0 * margin
         if gap > threshold and not exact:
             return gap - threshold
@@ -216,9 +245,23 @@ def pose_clearance(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
             return gap - threshold if threshold > 0.0 else 0.0
         if threshold == 0.0 and not exact:
             return gap
-        return box_distance(ep[0] + ep[2] * off, ep[1] + ep[3] * off, ep[2], ep[3],
-                            0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]), ecore[p, 0, 1],
-                            sp[0], sp[1], sp[2], sp[3], abox[act, 0], abox[act, 1]) - threshold
+        return (
+            box_distance(
+                ep[0] + ep[2] * off,
+                ep[1] + ep[3] * off,
+                ep[2],
+                ep[3],
+                0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]),
+                ecore[p, 0, 1],
+                sp[0],
+                sp[1],
+                sp[2],
+                sp[3],
+                abox[act, 0],
+                abox[act, 1],
+            )
+            - threshold
+        )
     pstart, vstart, prad, verts, arho = scene[16], scene[17], scene[18], scene[19], scene[20]
     poly_e, poly_s, poly_t = buf[5], buf[6], buf[7]
     place(ecore[p], 4, ep[0], ep[1], ep[2], ep[3], poly_e)
@@ -230,7 +273,7 @@ def pose_clearance(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
     best = INF
     for q in range(pstart[act], pstart[act + 1]):
         n = vstart[q + 1] - vstart[q]
-        place(verts[vstart[q]:], n, sp[0], sp[1], sp[2], sp[3], poly_s)
+        place(verts[vstart[q] :], n, sp[0], sp[1], sp[2], sp[3], poly_s)
         n = _grow_by_rect(poly_s, n, rect, poly_t)
         threshold = prad[q] + 2.0 * margin
         gap = sat_gap(poly_e, 4, poly_s, n)
@@ -247,7 +290,9 @@ def pose_clearance(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
 
 
 @njit(cache=True, nogil=True)
-def clearance_at(scene, p: int, j: int, t: float, margin: float, exact: bool, buf) -> tuple[float, bool, bool]:  # type: ignore[no-untyped-def]  # pragma: no cover
+def clearance_at(
+    scene, p: int, j: int, t: float, margin: float, exact: bool, buf
+) -> tuple[float, bool, bool]:  # type: ignore[no-untyped-def]  # pragma: no cover
     """:func:`pose_clearance` at time t: ``(value, contact, heading undefined)``."""
     ep, sp, rect = buf[4], buf[11], buf[3]
     mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
@@ -270,13 +315,27 @@ def interval_gap(scene, p: int, j: int, a: float, b: float, margin: float, buf) 
     defined = mover_bound(scene[8], scene[9], scene[10], scene[11], j, a, b, work, bs, buf[12], -1)
     conf_bound(scene, j, a, b, work, rect)
     act = scene[12][j]
-    gap = bound_gap(be, scene[4][p], 4, 0.0, scene[5][p], buf[10],
-                    bs, scene[21][act], scene[22][act], scene[23][act], scene[30][act], rect)
+    gap = bound_gap(
+        be,
+        scene[4][p],
+        4,
+        0.0,
+        scene[5][p],
+        buf[10],
+        bs,
+        scene[21][act],
+        scene[22][act],
+        scene[23][act],
+        scene[30][act],
+        rect,
+    )
     return gap - 2.0 * margin, not defined
 
 
 @njit(cache=True, nogil=True)
-def _subdivide(scene, p: int, j: int, a: float, b: float, margin: float, tol: float, tol_min: float, buf) -> tuple[float, int]:  # type: ignore[no-untyped-def]  # pragma: no cover
+def _subdivide(
+    scene, p: int, j: int, a: float, b: float, margin: float, tol: float, tol_min: float, buf
+) -> tuple[float, int]:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Earliest contact in [a, b] by bisection on swept bounds: ``(time or inf, degenerate intervals)``.
 
     Intervals whose bounds separate are free. A leaf no longer than ``tol`` is tested exactly at its start,
@@ -318,7 +377,9 @@ def _subdivide(scene, p: int, j: int, a: float, b: float, margin: float, tol: fl
 
 
 @njit(cache=True, nogil=True)
-def _advance(scene, p: int, j: int, t: float, margin: float, be: NDArrayFloat, bs: NDArrayFloat, rate: float, buf) -> tuple[float, bool, bool]:  # type: ignore[no-untyped-def]  # pragma: no cover
+def _advance(
+    scene, p: int, j: int, t: float, margin: float, be: NDArrayFloat, bs: NDArrayFloat, rate: float, buf
+) -> tuple[float, bool, bool]:  # type: ignore[no-untyped-def]  # pragma: no cover
     """One conservative-advancement step at t: ``(safe step in s, contact at t, heading undefined)``.
 
     Per piece, the best separating axis e at t (fixed in the world from then on) gives a gap g that
@@ -340,13 +401,25 @@ def _advance(scene, p: int, j: int, t: float, margin: float, be: NDArrayFloat, b
     abox = scene[31]
     if ok and abox[act, 0] > 0.0 and rect[0] == 0.0 and rect[1] == 0.0 and margin == 0.0:
         off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
-        gap, ex, ey = box_gap(ep[0] + ep[2] * off, ep[1] + ep[3] * off, ep[2], ep[3],
-                              0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]), ecore[p, 0, 1],
-                              sp[0], sp[1], sp[2], sp[3], abox[act, 0], abox[act, 1])
+        gap, ex, ey = box_gap(
+            ep[0] + ep[2] * off,
+            ep[1] + ep[3] * off,
+            ep[2],
+            ep[3],
+            0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]),
+            ecore[p, 0, 1],
+            sp[0],
+            sp[1],
+            sp[2],
+            sp[3],
+            abox[act, 0],
+            abox[act, 1],
+        )
         if gap <= 0.0:
             return 0.0, True, False
-        closing = (max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex)
-                   + max((be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey))
+        closing = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
+            (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
+        )
         speed = max(closing, 0.0) + spin
         return (gap / speed if speed > 0.0 else INF), False, False
     pstart, vstart, prad, verts, arho = scene[16], scene[17], scene[18], scene[19], scene[20]
@@ -363,7 +436,7 @@ def _advance(scene, p: int, j: int, t: float, margin: float, be: NDArrayFloat, b
     step = INF
     for q in range(pstart[act], pstart[act + 1]):
         n = vstart[q + 1] - vstart[q]
-        place(verts[vstart[q]:], n, sp[0], sp[1], sp[2], sp[3], poly_s)
+        place(verts[vstart[q] :], n, sp[0], sp[1], sp[2], sp[3], poly_s)
         n = _grow_by_rect(poly_s, n, rect, poly_t)
         threshold = prad[q] + 2.0 * margin
         gap, ex, ey = sat_best_axis(poly_e, 4, poly_s, n)
@@ -376,8 +449,9 @@ def _advance(scene, p: int, j: int, t: float, margin: float, be: NDArrayFloat, b
             # apart, but the axis gap is no use: advance isotropically on the true distance
             step = min(step, (d - threshold) / (relative_speed_bound(be, bs) + spin))
             continue
-        closing = (max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex)
-                   + max((be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey))
+        closing = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
+            (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
+        )
         speed = max(closing, 0.0) + spin
         if speed > 0.0:
             step = min(step, (gap - threshold) / speed)
@@ -386,8 +460,26 @@ def _advance(scene, p: int, j: int, t: float, margin: float, be: NDArrayFloat, b
 
 @njit(cache=True, nogil=True)
 def _advance_box(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox,
-    act: int, p: int, j: int, t: float, be: NDArrayFloat, bs: NDArrayFloat, ep: NDArrayFloat, sp: NDArrayFloat,
+    emi,
+    emf,
+    emc,
+    emw,
+    ecore,
+    erho,
+    smi,
+    smf,
+    smc,
+    smw,
+    acrho,
+    abox,
+    act: int,
+    p: int,
+    j: int,
+    t: float,
+    be: NDArrayFloat,
+    bs: NDArrayFloat,
+    ep: NDArrayFloat,
+    sp: NDArrayFloat,
 ) -> tuple[float, bool, bool]:
     """:func:`_advance` for the common case (a plain box actor, no margin, no confidence region), with the
     arrays passed one by one: ``(step, contact, fell back)``; ``fell back`` means the slot's heading is
@@ -396,21 +488,47 @@ def _advance_box(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     if not mover_pose(smi, smf, smc, smw, j, t, sp):
         return 0.0, False, True
     off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
-    gap, ex, ey = box_gap(ep[0] + ep[2] * off, ep[1] + ep[3] * off, ep[2], ep[3],
-                          0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]), ecore[p, 0, 1],
-                          sp[0], sp[1], sp[2], sp[3], abox[act, 0], abox[act, 1])
+    gap, ex, ey = box_gap(
+        ep[0] + ep[2] * off,
+        ep[1] + ep[3] * off,
+        ep[2],
+        ep[3],
+        0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]),
+        ecore[p, 0, 1],
+        sp[0],
+        sp[1],
+        sp[2],
+        sp[3],
+        abox[act, 0],
+        abox[act, 1],
+    )
     if gap <= 0.0:
         return 0.0, True, False
-    closing = (max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex)
-               + max((be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey))
+    closing = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
+        (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
+    )
     speed = max(closing, 0.0) + be[12] * erho[p] + bs[12] * acrho[act]
     return (gap / speed if speed > 0.0 else INF), False, False
 
 
 @njit(cache=True, nogil=True)
 def _box_clearance(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    emi, emf, emc, emw, ecore, smi, smf, smc, smw, abox, act: int, p: int, j: int, t: float,
-    ep: NDArrayFloat, sp: NDArrayFloat,
+    emi,
+    emf,
+    emc,
+    emw,
+    ecore,
+    smi,
+    smf,
+    smc,
+    smw,
+    abox,
+    act: int,
+    p: int,
+    j: int,
+    t: float,
+    ep: NDArrayFloat,
+    sp: NDArrayFloat,
 ) -> tuple[float, float, float, float]:
     """Exact clearance of a plain box actor (no margin, no confidence region) at t, with the best
     separating-axis gap and its axis ``(distance, gap, ex, ey)``; distance -1 when the slot's heading is
@@ -432,17 +550,37 @@ def _box_clearance(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
 
 @njit(cache=True, nogil=True)
 def _first_contact_box(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox,
-    act: int, p: int, j: int, a: float, b: float, be: NDArrayFloat, bs: NDArrayFloat, tol: float,
-    ep: NDArrayFloat, sp: NDArrayFloat,
+    emi,
+    emf,
+    emc,
+    emw,
+    ecore,
+    erho,
+    smi,
+    smf,
+    smc,
+    smw,
+    acrho,
+    abox,
+    act: int,
+    p: int,
+    j: int,
+    a: float,
+    b: float,
+    be: NDArrayFloat,
+    bs: NDArrayFloat,
+    tol: float,
+    ep: NDArrayFloat,
+    sp: NDArrayFloat,
 ) -> tuple[float, float, bool]:
     """The fast path of :func:`_first_contact` (plain box actor, no margin, no confidence region):
     ``(contact time or inf, where it stopped, settled)``; not settled (a graze, or an undefined heading)
     means the caller continues from the returned time with the general search."""
     t = a
     for _ in range(200):
-        step, contact, fell_back = _advance_box(emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox,
-                                                act, p, j, t, be, bs, ep, sp)
+        step, contact, fell_back = _advance_box(
+            emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox, act, p, j, t, be, bs, ep, sp
+        )
         if fell_back:
             return INF, t, False
         if contact:
@@ -451,8 +589,28 @@ def _first_contact_box(  # type: ignore[no-untyped-def]  # pragma: no cover - co
             return INF, t, True
         if step < 0.125 * tol:
             probe = min(t + tol, b)
-            _, contact, fell_back = _advance_box(emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox,
-                                                 act, p, j, probe, be, bs, ep, sp)
+            _, contact, fell_back = _advance_box(
+                emi,
+                emf,
+                emc,
+                emw,
+                ecore,
+                erho,
+                smi,
+                smf,
+                smc,
+                smw,
+                acrho,
+                abox,
+                act,
+                p,
+                j,
+                probe,
+                be,
+                bs,
+                ep,
+                sp,
+            )
             if contact:
                 return t, t, True
             return INF, t, False
@@ -464,8 +622,18 @@ def _first_contact_box(  # type: ignore[no-untyped-def]  # pragma: no cover - co
 
 @njit(cache=True, nogil=True)
 def _first_contact(
-    scene, p: int, j: int, a: float, b: float, be: NDArrayFloat, bs: NDArrayFloat, rate: float, margin: float,
-    tol: float, tol_min: float, buf,
+    scene,
+    p: int,
+    j: int,
+    a: float,
+    b: float,
+    be: NDArrayFloat,
+    bs: NDArrayFloat,
+    rate: float,
+    margin: float,
+    tol: float,
+    tol_min: float,
+    buf,
 ) -> tuple[float, int]:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Earliest contact of plan p and slot j in [a, b]: ``(time or inf, undefined-heading intervals)``.
 
@@ -487,8 +655,9 @@ def _first_contact(
     for _ in range(200):
         fell_back = True
         if fast:
-            step, contact, fell_back = _advance_box(emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho,
-                                                    abox, act, p, j, t, be, bs, ep, sp)
+            step, contact, fell_back = _advance_box(
+                emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho, abox, act, p, j, t, be, bs, ep, sp
+            )
         if fell_back:
             step, contact, degen = _advance(scene, p, j, t, margin, be, bs, rate, buf)
             if degen:
@@ -510,7 +679,9 @@ def _first_contact(
 
 
 @njit(cache=True, nogil=True)
-def _plan_slab_bounds(scene, p0: int, p1: int, edges: NDArrayFloat, margin: float, ebound, eaabb, evalid) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+def _plan_slab_bounds(
+    scene, p0: int, p1: int, edges: NDArrayFloat, margin: float, ebound, eaabb, evalid
+) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Bound and swept AABB (grown by ``margin``) of plans p0..p1-1 over every slab."""
     emi, emf, emc, emw = scene[0], scene[1], scene[2], scene[3]
     ecore, erho, estart, eend = scene[4], scene[5], scene[6], scene[7]
@@ -535,7 +706,20 @@ def _plan_slab_bounds(scene, p0: int, p1: int, edges: NDArrayFloat, margin: floa
 
 
 @njit(cache=True, nogil=True)
-def _slot_slab_bounds(scene, j0: int, j1: int, edges: NDArrayFloat, margin: float, mats, horizon: float, sbound, saabb, srect, srate, svalid) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
+def _slot_slab_bounds(
+    scene,
+    j0: int,
+    j1: int,
+    edges: NDArrayFloat,
+    margin: float,
+    mats,
+    horizon: float,
+    sbound,
+    saabb,
+    srect,
+    srate,
+    svalid,
+) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Bound, confidence rectangle and swept AABB of slots j0..j1-1 over every slab; returns how many
     slot-slabs have an undefined heading. Polynomial slots with this ``horizon`` and no time shift that
     cover a whole slab use the slab's precomputed Bernstein matrices ``mats``."""
@@ -554,8 +738,13 @@ def _slot_slab_bounds(scene, j0: int, j1: int, edges: NDArrayFloat, margin: floa
                 svalid[j, k] = False
                 continue
             svalid[j, k] = True
-            shared = (smi[j, 0] == 0 and smf[j, 0] == horizon and smf[j, 1] == 0.0
-                      and a == edges[k] and b == edges[k + 1])
+            shared = (
+                smi[j, 0] == 0
+                and smf[j, 0] == horizon
+                and smf[j, 1] == 0.0
+                and a == edges[k]
+                and b == edges[k + 1]
+            )
             if not mover_bound(smi, smf, smc, smw, j, a, b, work, sbound[j, k], mats, k if shared else -1):
                 degenerate += 1
             if confident:
@@ -566,7 +755,9 @@ def _slot_slab_bounds(scene, j0: int, j1: int, edges: NDArrayFloat, margin: floa
                 srect[j, k, 2] = aframe[act, 0]
                 srect[j, k, 3] = aframe[act, 1]
                 srate[j, k] = 0.0
-            bound_aabb(sbound[j, k], ahull[act], ahull_n[act], ahull_r[act], acrho[act], srect[j, k], saabb[j, k])
+            bound_aabb(
+                sbound[j, k], ahull[act], ahull_n[act], ahull_r[act], acrho[act], srect[j, k], saabb[j, k]
+            )
             saabb[j, k, 0] -= margin
             saabb[j, k, 1] += margin
             saabb[j, k, 2] -= margin
@@ -578,7 +769,15 @@ def _slot_slab_bounds(scene, j0: int, j1: int, edges: NDArrayFloat, margin: floa
 def _cheap_plan_boxes(scene, p0: int, p1: int, edges: NDArrayFloat, margin: float, eaabb, evalid) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Swept AABB of plans p0..p1-1 per slab from the path box grown by the ego's bounding radius and
     ``margin`` (rotation-free, so cheaper than a bound; the full bound follows only where needed)."""
-    emi, emf, emc, emw, erho, estart, eend = scene[0], scene[1], scene[2], scene[3], scene[5], scene[6], scene[7]
+    emi, emf, emc, emw, erho, estart, eend = (
+        scene[0],
+        scene[1],
+        scene[2],
+        scene[3],
+        scene[5],
+        scene[6],
+        scene[7],
+    )
     work = np.zeros((8, _width(scene)))
     for p in range(p0, p1):
         grow = erho[p] + margin
@@ -595,11 +794,20 @@ def _cheap_plan_boxes(scene, p0: int, p1: int, edges: NDArrayFloat, margin: floa
 
 
 @njit(cache=True, nogil=True)
-def _cheap_slot_boxes(scene, j0: int, j1: int, edges: NDArrayFloat, margin: float, saabb, srect, srate, svalid) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+def _cheap_slot_boxes(
+    scene, j0: int, j1: int, edges: NDArrayFloat, margin: float, saabb, srect, srate, svalid
+) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Swept AABB of slots j0..j1-1 per slab (path box grown by the bounding radius, the confidence
     rectangle and ``margin``), and the confidence rectangle and its growth rate."""
     smi, smf, smc, smw = scene[8], scene[9], scene[10], scene[11]
-    sact, sstart, send, sactive, arho, aframe = scene[12], scene[13], scene[14], scene[15], scene[20], scene[29]
+    sact, sstart, send, sactive, arho, aframe = (
+        scene[12],
+        scene[13],
+        scene[14],
+        scene[15],
+        scene[20],
+        scene[29],
+    )
     confident = scene[24] > 0.0
     work = np.zeros((8, _width(scene)))
     for j in range(j0, j1):
@@ -673,8 +881,13 @@ def _needed_slot_bounds(scene, j0: int, j1: int, edges, mats, horizon: float, ne
                 continue
             a = max(edges[k], sstart[j])
             b = min(edges[k + 1], send[j])
-            shared = (smi[j, 0] == 0 and smf[j, 0] == horizon and smf[j, 1] == 0.0
-                      and a == edges[k] and b == edges[k + 1])
+            shared = (
+                smi[j, 0] == 0
+                and smf[j, 0] == horizon
+                and smf[j, 1] == 0.0
+                and a == edges[k]
+                and b == edges[k + 1]
+            )
             if not mover_bound(smi, smf, smc, smw, j, a, b, work, sbound[j, k], mats, k if shared else -1):
                 degenerate += 1
     return degenerate
@@ -687,17 +900,56 @@ def _aabb_overlap(a: NDArrayFloat, b: NDArrayFloat) -> bool:
 
 @njit(cache=True, nogil=True)
 def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, g, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
-    ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
-    first, first_actor, first_mode, pair_first, mode_first, degenerate,
+    scene,
+    g,
+    edges,
+    groups,
+    order,
+    n_modes,
+    margin,
+    tol,
+    tol_min,
+    pairs,
+    detail,
+    ebound,
+    eaabb,
+    sbound,
+    saabb,
+    srect,
+    srate,
+    svalid,
+    evalid,
+    edone,
+    first,
+    first_actor,
+    first_mode,
+    pair_first,
+    mode_first,
+    degenerate,
 ):
     """Earliest contacts of the plans of group g (slab by slab, earliest first).
 
     ``eaabb``/``saabb`` may be the cheap boxes; ``sbound`` must hold the full bound of every slot-slab
     that reaches the group's box; plan bounds are computed here on first use (``edone``)."""
-    emi, emf, emc, emw, ecore, erho, estart, eend = (scene[0], scene[1], scene[2], scene[3], scene[4], scene[5],
-                                                     scene[6], scene[7])
-    smi, smf, smc, smw, sact, sstart, send = scene[8], scene[9], scene[10], scene[11], scene[12], scene[13], scene[14]
+    emi, emf, emc, emw, ecore, erho, estart, eend = (
+        scene[0],
+        scene[1],
+        scene[2],
+        scene[3],
+        scene[4],
+        scene[5],
+        scene[6],
+        scene[7],
+    )
+    smi, smf, smc, smw, sact, sstart, send = (
+        scene[8],
+        scene[9],
+        scene[10],
+        scene[11],
+        scene[12],
+        scene[13],
+        scene[14],
+    )
     ahull, ahull_n, ahull_r, acrho, abox = scene[21], scene[22], scene[23], scene[30], scene[31]
     plain = scene[24] == 0.0 and margin == 0.0
     n_slabs = edges.shape[0] - 1
@@ -749,20 +1001,67 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
                     pb = min(edges[k + 1], eend[p])
                     mover_bound(emi, emf, emc, emw, p, pa, pb, work, ebound[p, k], buf[12], -1)
                     edone[p, k] = True
-                gap = bound_gap(ebound[p, k], ecore[p], 4, 0.0, erho[p], buf[10],
-                                sbound[j, k], ahull[act], ahull_n[act], ahull_r[act], acrho[act],
-                                srect[j, k]) - 2.0 * margin
+                gap = (
+                    bound_gap(
+                        ebound[p, k],
+                        ecore[p],
+                        4,
+                        0.0,
+                        erho[p],
+                        buf[10],
+                        sbound[j, k],
+                        ahull[act],
+                        ahull_n[act],
+                        ahull_r[act],
+                        acrho[act],
+                        srect[j, k],
+                    )
+                    - 2.0 * margin
+                )
                 if gap > 0.0:
                     continue
                 end = min(b, cutoff)
                 settled = False
                 if plain and abox[act, 0] > 0.0 and a < end:
-                    hit, a, settled = _first_contact_box(emi, emf, emc, emw, ecore, erho, smi, smf, smc, smw, acrho,
-                                                         abox, act, p, j, a, end, ebound[p, k], sbound[j, k], tol,
-                                                         ep, sp)
+                    hit, a, settled = _first_contact_box(
+                        emi,
+                        emf,
+                        emc,
+                        emw,
+                        ecore,
+                        erho,
+                        smi,
+                        smf,
+                        smc,
+                        smw,
+                        acrho,
+                        abox,
+                        act,
+                        p,
+                        j,
+                        a,
+                        end,
+                        ebound[p, k],
+                        sbound[j, k],
+                        tol,
+                        ep,
+                        sp,
+                    )
                 if not settled:
-                    hit, degen = _first_contact(scene, p, j, a, end, ebound[p, k], sbound[j, k], srate[j, k],
-                                                margin, tol, tol_min, buf)
+                    hit, degen = _first_contact(
+                        scene,
+                        p,
+                        j,
+                        a,
+                        end,
+                        ebound[p, k],
+                        sbound[j, k],
+                        srate[j, k],
+                        margin,
+                        tol,
+                        tol_min,
+                        buf,
+                    )
                     degenerate[p] += degen
                 if hit > cutoff:
                     hit = INF
@@ -784,8 +1083,23 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
 
 @njit(cache=True, nogil=True)
 def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, g, edges, groups, order, margin, cap, first,
-    ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, clear,
+    scene,
+    g,
+    edges,
+    groups,
+    order,
+    margin,
+    cap,
+    first,
+    ebound,
+    eaabb,
+    sbound,
+    saabb,
+    srect,
+    srate,
+    svalid,
+    evalid,
+    clear,
 ):
     """Minimum clearance over the checked interval per plan of group g, to 1 cm, below ``cap``.
 
@@ -793,9 +1107,25 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
     swept-region separation and ``c(mid) - V w / 2`` (clearance cannot shrink faster than the relative
     speed bound V); the upper bound is the best exact clearance found so far. Plans with a contact get 0.
     """
-    emi, emf, emc, emw, ecore, erho, estart, eend = (scene[0], scene[1], scene[2], scene[3], scene[4], scene[5],
-                                                     scene[6], scene[7])
-    smi, smf, smc, smw, sact, sstart, send = scene[8], scene[9], scene[10], scene[11], scene[12], scene[13], scene[14]
+    emi, emf, emc, emw, ecore, erho, estart, eend = (
+        scene[0],
+        scene[1],
+        scene[2],
+        scene[3],
+        scene[4],
+        scene[5],
+        scene[6],
+        scene[7],
+    )
+    smi, smf, smc, smw, sact, sstart, send = (
+        scene[8],
+        scene[9],
+        scene[10],
+        scene[11],
+        scene[12],
+        scene[13],
+        scene[14],
+    )
     ahull, ahull_n, ahull_r, acrho, abox = scene[21], scene[22], scene[23], scene[30], scene[31]
     plain = scene[24] == 0.0 and margin == 0.0
     n_slabs = edges.shape[0] - 1
@@ -839,9 +1169,23 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
             k = cand_k[c]
             j = cand_j[c]
             act = sact[j]
-            lower = bound_gap(ebound[p, k], ecore[p], 4, 0.0, erho[p], buf[10],
-                              sbound[j, k], ahull[act], ahull_n[act], ahull_r[act], acrho[act],
-                              srect[j, k]) - 2.0 * margin
+            lower = (
+                bound_gap(
+                    ebound[p, k],
+                    ecore[p],
+                    4,
+                    0.0,
+                    erho[p],
+                    buf[10],
+                    sbound[j, k],
+                    ahull[act],
+                    ahull_n[act],
+                    ahull_r[act],
+                    acrho[act],
+                    srect[j, k],
+                )
+                - 2.0 * margin
+            )
             if lower >= best - 0.01:
                 continue
             a = max(edges[k], estart[p], sstart[j])
@@ -850,8 +1194,12 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
                 continue
             speed = INF
             if sbound[j, k, 7] < 0.5 and ebound[p, k, 7] < 0.5:
-                speed = (relative_speed_bound(ebound[p, k], sbound[j, k])
-                         + ebound[p, k, 12] * erho[p] + sbound[j, k, 12] * acrho[act] + srate[j, k])
+                speed = (
+                    relative_speed_bound(ebound[p, k], sbound[j, k])
+                    + ebound[p, k, 12] * erho[p]
+                    + sbound[j, k, 12] * acrho[act]
+                    + srate[j, k]
+                )
             top = 0
             lo_stack[0] = a
             hi_stack[0] = b
@@ -863,14 +1211,16 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
                 value = -1.0
                 axis_low = -INF
                 if plain and abox[act, 0] > 0.0:
-                    value, gap, ex, ey = _box_clearance(emi, emf, emc, emw, ecore, smi, smf, smc, smw, abox, act,
-                                                        p, j, mid, ep, sp)
+                    value, gap, ex, ey = _box_clearance(
+                        emi, emf, emc, emw, ecore, smi, smf, smc, smw, abox, act, p, j, mid, ep, sp
+                    )
                     if value >= 0.0 and speed < INF:
                         # along the fixed axis e the gap shrinks no faster than the closing speed along e
                         be = ebound[p, k]
                         bs = sbound[j, k]
-                        closing = (max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex)
-                                   + max((be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey))
+                        closing = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
+                            (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
+                        )
                         spin = be[12] * erho[p] + bs[12] * acrho[act]
                         axis_low = gap - (abs(closing) + spin) * 0.5 * (hi - lo)
                 if value < 0.0:
@@ -902,39 +1252,144 @@ BOUND_CHUNK = 32
 
 
 @njit(cache=True, nogil=True)
-def slab_bounds_serial(scene, edges, margin, mats, horizon, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid):  # type: ignore[no-untyped-def]  # pragma: no cover
+def slab_bounds_serial(
+    scene, edges, margin, mats, horizon, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid
+):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Per mover and slab: bounds, swept AABBs, confidence rectangles; returns undefined-heading count."""
     _plan_slab_bounds(scene, 0, scene[4].shape[0], edges, margin, ebound, eaabb, evalid)
-    return _slot_slab_bounds(scene, 0, scene[12].shape[0], edges, margin, mats, horizon, sbound, saabb, srect,
-                             srate, svalid)
+    return _slot_slab_bounds(
+        scene, 0, scene[12].shape[0], edges, margin, mats, horizon, sbound, saabb, srect, srate, svalid
+    )
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def slab_bounds_parallel(scene, edges, margin, mats, horizon, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid):  # type: ignore[no-untyped-def]  # pragma: no cover
+def slab_bounds_parallel(
+    scene, edges, margin, mats, horizon, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid
+):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Parallel twin of :func:`slab_bounds_serial` (prange over chunks of movers)."""
     # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
-    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
+    (
+        a0,
+        a1,
+        a2,
+        a3,
+        a4,
+        a5,
+        a6,
+        a7,
+        a8,
+        a9,
+        a10,
+        a11,
+        a12,
+        a13,
+        a14,
+        a15,
+        a16,
+        a17,
+        a18,
+        a19,
+        a20,
+        a21,
+        a22,
+        a23,
+        a24,
+        a25,
+        a26,
+        a27,
+        a28,
+        a29,
+        a30,
+        a31,
+    ) = scene
     n_plans = a4.shape[0]
     n_slots = a12.shape[0]
     n_pc = (n_plans + BOUND_CHUNK - 1) // BOUND_CHUNK
     n_sc = (n_slots + BOUND_CHUNK - 1) // BOUND_CHUNK
     counts = np.zeros(n_pc + n_sc, dtype=np.int64)
     for c in prange(n_pc + n_sc):
-        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-               a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        sc1 = (
+            a0,
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+            a7,
+            a8,
+            a9,
+            a10,
+            a11,
+            a12,
+            a13,
+            a14,
+            a15,
+            a16,
+            a17,
+            a18,
+            a19,
+            a20,
+            a21,
+            a22,
+            a23,
+            a24,
+            a25,
+            a26,
+            a27,
+            a28,
+            a29,
+            a30,
+            a31,
+        )
         if c < n_pc:
-            _plan_slab_bounds(sc1, c * BOUND_CHUNK, min(n_plans, (c + 1) * BOUND_CHUNK), edges, margin,
-                              ebound, eaabb, evalid)
+            _plan_slab_bounds(
+                sc1,
+                c * BOUND_CHUNK,
+                min(n_plans, (c + 1) * BOUND_CHUNK),
+                edges,
+                margin,
+                ebound,
+                eaabb,
+                evalid,
+            )
         else:
             i = c - n_pc
-            counts[c] = _slot_slab_bounds(sc1, i * BOUND_CHUNK, min(n_slots, (i + 1) * BOUND_CHUNK), edges, margin,
-                                          mats, horizon, sbound, saabb, srect, srate, svalid)
+            counts[c] = _slot_slab_bounds(
+                sc1,
+                i * BOUND_CHUNK,
+                min(n_slots, (i + 1) * BOUND_CHUNK),
+                edges,
+                margin,
+                mats,
+                horizon,
+                sbound,
+                saabb,
+                srect,
+                srate,
+                svalid,
+            )
     return counts.sum()
 
 
 @njit(cache=True, nogil=True)
-def lazy_bounds_serial(scene, edges, margin, mats, horizon, groups, order, eaabb, evalid, sbound, saabb, srect, srate, svalid, needed):  # type: ignore[no-untyped-def]  # pragma: no cover
+def lazy_bounds_serial(
+    scene,
+    edges,
+    margin,
+    mats,
+    horizon,
+    groups,
+    order,
+    eaabb,
+    evalid,
+    sbound,
+    saabb,
+    srect,
+    srate,
+    svalid,
+    needed,
+):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Cheap swept boxes of every mover, then full bounds of the slot-slabs some plan group reaches;
     returns the undefined-heading count. Plan bounds are left to the contact search."""
     _cheap_plan_boxes(scene, 0, scene[4].shape[0], edges, margin, eaabb, evalid)
@@ -945,84 +1400,494 @@ def lazy_bounds_serial(scene, edges, margin, mats, horizon, groups, order, eaabb
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def lazy_bounds_parallel(scene, edges, margin, mats, horizon, groups, order, eaabb, evalid, sbound, saabb, srect, srate, svalid, needed):  # type: ignore[no-untyped-def]  # pragma: no cover
+def lazy_bounds_parallel(
+    scene,
+    edges,
+    margin,
+    mats,
+    horizon,
+    groups,
+    order,
+    eaabb,
+    evalid,
+    sbound,
+    saabb,
+    srect,
+    srate,
+    svalid,
+    needed,
+):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Parallel twin of :func:`lazy_bounds_serial`."""
-    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
+    (
+        a0,
+        a1,
+        a2,
+        a3,
+        a4,
+        a5,
+        a6,
+        a7,
+        a8,
+        a9,
+        a10,
+        a11,
+        a12,
+        a13,
+        a14,
+        a15,
+        a16,
+        a17,
+        a18,
+        a19,
+        a20,
+        a21,
+        a22,
+        a23,
+        a24,
+        a25,
+        a26,
+        a27,
+        a28,
+        a29,
+        a30,
+        a31,
+    ) = scene
     n_plans = a4.shape[0]
     n_slots = a12.shape[0]
     n_pc = (n_plans + BOUND_CHUNK - 1) // BOUND_CHUNK
     n_sc = (n_slots + BOUND_CHUNK - 1) // BOUND_CHUNK
     for c in prange(n_pc + n_sc):
-        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-               a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        sc1 = (
+            a0,
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+            a7,
+            a8,
+            a9,
+            a10,
+            a11,
+            a12,
+            a13,
+            a14,
+            a15,
+            a16,
+            a17,
+            a18,
+            a19,
+            a20,
+            a21,
+            a22,
+            a23,
+            a24,
+            a25,
+            a26,
+            a27,
+            a28,
+            a29,
+            a30,
+            a31,
+        )
         if c < n_pc:
-            _cheap_plan_boxes(sc1, c * BOUND_CHUNK, min(n_plans, (c + 1) * BOUND_CHUNK), edges, margin, eaabb, evalid)
+            _cheap_plan_boxes(
+                sc1, c * BOUND_CHUNK, min(n_plans, (c + 1) * BOUND_CHUNK), edges, margin, eaabb, evalid
+            )
         else:
             i = c - n_pc
-            _cheap_slot_boxes(sc1, i * BOUND_CHUNK, min(n_slots, (i + 1) * BOUND_CHUNK), edges, margin,
-                              saabb, srect, srate, svalid)
+            _cheap_slot_boxes(
+                sc1,
+                i * BOUND_CHUNK,
+                min(n_slots, (i + 1) * BOUND_CHUNK),
+                edges,
+                margin,
+                saabb,
+                srect,
+                srate,
+                svalid,
+            )
     # marking writes only True: concurrent groups cannot conflict
     for g in prange(groups.shape[0] - 1):
         _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, needed)
     counts = np.zeros(n_sc, dtype=np.int64)
     for c in prange(n_sc):
-        sc2 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-               a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
-        counts[c] = _needed_slot_bounds(sc2, c * BOUND_CHUNK, min(n_slots, (c + 1) * BOUND_CHUNK), edges, mats,
-                                        horizon, needed, sbound)
+        sc2 = (
+            a0,
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+            a7,
+            a8,
+            a9,
+            a10,
+            a11,
+            a12,
+            a13,
+            a14,
+            a15,
+            a16,
+            a17,
+            a18,
+            a19,
+            a20,
+            a21,
+            a22,
+            a23,
+            a24,
+            a25,
+            a26,
+            a27,
+            a28,
+            a29,
+            a30,
+            a31,
+        )
+        counts[c] = _needed_slot_bounds(
+            sc2, c * BOUND_CHUNK, min(n_slots, (c + 1) * BOUND_CHUNK), edges, mats, horizon, needed, sbound
+        )
     return counts.sum()
 
 
 @njit(cache=True, nogil=True)
 def contact_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
-    ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
-    first, first_actor, first_mode, pair_first, mode_first, degenerate,
+    scene,
+    edges,
+    groups,
+    order,
+    n_modes,
+    margin,
+    tol,
+    tol_min,
+    pairs,
+    detail,
+    ebound,
+    eaabb,
+    sbound,
+    saabb,
+    srect,
+    srate,
+    svalid,
+    evalid,
+    edone,
+    first,
+    first_actor,
+    first_mode,
+    pair_first,
+    mode_first,
+    degenerate,
 ):
     """Certified continuous contact search (see :func:`polycheck.checking.check`), serial."""
     for g in range(groups.shape[0] - 1):
-        _contact_group(scene, g, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
-                       ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
-                       first, first_actor, first_mode, pair_first, mode_first, degenerate)
+        _contact_group(
+            scene,
+            g,
+            edges,
+            groups,
+            order,
+            n_modes,
+            margin,
+            tol,
+            tol_min,
+            pairs,
+            detail,
+            ebound,
+            eaabb,
+            sbound,
+            saabb,
+            srect,
+            srate,
+            svalid,
+            evalid,
+            edone,
+            first,
+            first_actor,
+            first_mode,
+            pair_first,
+            mode_first,
+            degenerate,
+        )
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def contact_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
-    ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
-    first, first_actor, first_mode, pair_first, mode_first, degenerate,
+    scene,
+    edges,
+    groups,
+    order,
+    n_modes,
+    margin,
+    tol,
+    tol_min,
+    pairs,
+    detail,
+    ebound,
+    eaabb,
+    sbound,
+    saabb,
+    srect,
+    srate,
+    svalid,
+    evalid,
+    edone,
+    first,
+    first_actor,
+    first_mode,
+    pair_first,
+    mode_first,
+    degenerate,
 ):
     """Parallel twin of :func:`contact_serial` (prange over plan groups)."""
-    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
+    (
+        a0,
+        a1,
+        a2,
+        a3,
+        a4,
+        a5,
+        a6,
+        a7,
+        a8,
+        a9,
+        a10,
+        a11,
+        a12,
+        a13,
+        a14,
+        a15,
+        a16,
+        a17,
+        a18,
+        a19,
+        a20,
+        a21,
+        a22,
+        a23,
+        a24,
+        a25,
+        a26,
+        a27,
+        a28,
+        a29,
+        a30,
+        a31,
+    ) = scene
     for g in prange(groups.shape[0] - 1):
-        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-              a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
-        _contact_group(sc1, g, edges, groups, order, n_modes, margin, tol, tol_min, pairs, detail,
-                       ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone,
-                       first, first_actor, first_mode, pair_first, mode_first, degenerate)
+        sc1 = (
+            a0,
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+            a7,
+            a8,
+            a9,
+            a10,
+            a11,
+            a12,
+            a13,
+            a14,
+            a15,
+            a16,
+            a17,
+            a18,
+            a19,
+            a20,
+            a21,
+            a22,
+            a23,
+            a24,
+            a25,
+            a26,
+            a27,
+            a28,
+            a29,
+            a30,
+            a31,
+        )
+        _contact_group(
+            sc1,
+            g,
+            edges,
+            groups,
+            order,
+            n_modes,
+            margin,
+            tol,
+            tol_min,
+            pairs,
+            detail,
+            ebound,
+            eaabb,
+            sbound,
+            saabb,
+            srect,
+            srate,
+            svalid,
+            evalid,
+            edone,
+            first,
+            first_actor,
+            first_mode,
+            pair_first,
+            mode_first,
+            degenerate,
+        )
 
 
 @njit(cache=True, nogil=True)
 def clearance_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, edges, groups, order, margin, cap, first, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, clear,
+    scene,
+    edges,
+    groups,
+    order,
+    margin,
+    cap,
+    first,
+    ebound,
+    eaabb,
+    sbound,
+    saabb,
+    srect,
+    srate,
+    svalid,
+    evalid,
+    clear,
 ):
     """Continuous clearance per plan, serial."""
     for g in range(groups.shape[0] - 1):
-        _clearance_group(scene, g, edges, groups, order, margin, cap, first,
-                         ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, clear)
+        _clearance_group(
+            scene,
+            g,
+            edges,
+            groups,
+            order,
+            margin,
+            cap,
+            first,
+            ebound,
+            eaabb,
+            sbound,
+            saabb,
+            srect,
+            srate,
+            svalid,
+            evalid,
+            clear,
+        )
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def clearance_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, edges, groups, order, margin, cap, first, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, clear,
+    scene,
+    edges,
+    groups,
+    order,
+    margin,
+    cap,
+    first,
+    ebound,
+    eaabb,
+    sbound,
+    saabb,
+    srect,
+    srate,
+    svalid,
+    evalid,
+    clear,
 ):
     """Parallel twin of :func:`clearance_serial`."""
-    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
+    (
+        a0,
+        a1,
+        a2,
+        a3,
+        a4,
+        a5,
+        a6,
+        a7,
+        a8,
+        a9,
+        a10,
+        a11,
+        a12,
+        a13,
+        a14,
+        a15,
+        a16,
+        a17,
+        a18,
+        a19,
+        a20,
+        a21,
+        a22,
+        a23,
+        a24,
+        a25,
+        a26,
+        a27,
+        a28,
+        a29,
+        a30,
+        a31,
+    ) = scene
     for g in prange(groups.shape[0] - 1):
-        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-              a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
-        _clearance_group(sc1, g, edges, groups, order, margin, cap, first,
-                         ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, clear)
+        sc1 = (
+            a0,
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+            a7,
+            a8,
+            a9,
+            a10,
+            a11,
+            a12,
+            a13,
+            a14,
+            a15,
+            a16,
+            a17,
+            a18,
+            a19,
+            a20,
+            a21,
+            a22,
+            a23,
+            a24,
+            a25,
+            a26,
+            a27,
+            a28,
+            a29,
+            a30,
+            a31,
+        )
+        _clearance_group(
+            sc1,
+            g,
+            edges,
+            groups,
+            order,
+            margin,
+            cap,
+            first,
+            ebound,
+            eaabb,
+            sbound,
+            saabb,
+            srect,
+            srate,
+            svalid,
+            evalid,
+            clear,
+        )

@@ -105,9 +105,32 @@ def _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin):  #
 
 @njit(cache=True, nogil=True)
 def _discrete_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, g, times, groups, order, n_modes, margin, pairs, detail, clearance, cap,
-    epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
-    first, first_actor, first_mode, pair_first, mode_first, degenerate, clear,
+    scene,
+    g,
+    times,
+    groups,
+    order,
+    n_modes,
+    margin,
+    pairs,
+    detail,
+    clearance,
+    cap,
+    epose,
+    eok,
+    eaabb,
+    spose,
+    sok,
+    sdefined,
+    srect,
+    saabb,
+    first,
+    first_actor,
+    first_mode,
+    pair_first,
+    mode_first,
+    degenerate,
+    clear,
 ):
     """Earliest contact (and clearance over the instants) of the plans of group g."""
     sact = scene[12]
@@ -189,22 +212,39 @@ def _discrete_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compi
                     ok = sdefined[j, i]
                     if not ok:
                         degenerate[p] += 1
-                    if (ok and abox[act, 0] > 0.0 and margin == 0.0 and not need_clear
-                            and srect[j, i, 0] == 0.0 and srect[j, i, 1] == 0.0):
+                    if (
+                        ok
+                        and abox[act, 0] > 0.0
+                        and margin == 0.0
+                        and not need_clear
+                        and srect[j, i, 0] == 0.0
+                        and srect[j, i, 1] == 0.0
+                    ):
                         # fast path: rectangle against rectangle, exact separating axes
                         ex, ey, ec, es = epose[p, i, 0], epose[p, i, 1], epose[p, i, 2], epose[p, i, 3]
                         off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
-                        value, _, _ = box_gap(ex + ec * off, ey + es * off, ec, es,
-                                              0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]), ecore[p, 0, 1],
-                                              spose[j, i, 0], spose[j, i, 1], spose[j, i, 2], spose[j, i, 3],
-                                              abox[act, 0], abox[act, 1])
+                        value, _, _ = box_gap(
+                            ex + ec * off,
+                            ey + es * off,
+                            ec,
+                            es,
+                            0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0]),
+                            ecore[p, 0, 1],
+                            spose[j, i, 0],
+                            spose[j, i, 1],
+                            spose[j, i, 2],
+                            spose[j, i, 3],
+                            abox[act, 0],
+                            abox[act, 1],
+                        )
                     else:
                         rect[0] = srect[j, i, 0]
                         rect[1] = srect[j, i, 1]
                         rect[2] = aframe[act, 0]
                         rect[3] = aframe[act, 1]
-                        value = pose_clearance(scene, p, j, epose[p, i], spose[j, i], ok, rect, margin, need_clear,
-                                               buf)
+                        value = pose_clearance(
+                            scene, p, j, epose[p, i], spose[j, i], ok, rect, margin, need_clear, buf
+                        )
                     if value <= 0.0:
                         best_clear[gi - g0] = 0.0
                         if t <= cutoff:
@@ -231,9 +271,31 @@ def _discrete_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compi
 
 @njit(cache=True, nogil=True)
 def discrete_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, times, groups, order, n_modes, margin, pairs, detail, clearance, cap,
-    epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
-    first, first_actor, first_mode, pair_first, mode_first, degenerate, clear,
+    scene,
+    times,
+    groups,
+    order,
+    n_modes,
+    margin,
+    pairs,
+    detail,
+    clearance,
+    cap,
+    epose,
+    eok,
+    eaabb,
+    spose,
+    sok,
+    sdefined,
+    srect,
+    saabb,
+    first,
+    first_actor,
+    first_mode,
+    pair_first,
+    mode_first,
+    degenerate,
+    clear,
 ):
     """Discrete check at ``times`` (prediction clock), serial (``nogil``: bring your own threads)."""
     for p in range(scene[4].shape[0]):
@@ -241,32 +303,232 @@ def discrete_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compi
     for j in range(scene[12].shape[0]):
         _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin)
     for g in range(groups.shape[0] - 1):
-        _discrete_group(scene, g, times, groups, order, n_modes, margin, pairs, detail, clearance, cap,
-                        epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
-                        first, first_actor, first_mode, pair_first, mode_first, degenerate, clear)
+        _discrete_group(
+            scene,
+            g,
+            times,
+            groups,
+            order,
+            n_modes,
+            margin,
+            pairs,
+            detail,
+            clearance,
+            cap,
+            epose,
+            eok,
+            eaabb,
+            spose,
+            sok,
+            sdefined,
+            srect,
+            saabb,
+            first,
+            first_actor,
+            first_mode,
+            pair_first,
+            mode_first,
+            degenerate,
+            clear,
+        )
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def discrete_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, times, groups, order, n_modes, margin, pairs, detail, clearance, cap,
-    epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
-    first, first_actor, first_mode, pair_first, mode_first, degenerate, clear,
+    scene,
+    times,
+    groups,
+    order,
+    n_modes,
+    margin,
+    pairs,
+    detail,
+    clearance,
+    cap,
+    epose,
+    eok,
+    eaabb,
+    spose,
+    sok,
+    sdefined,
+    srect,
+    saabb,
+    first,
+    first_actor,
+    first_mode,
+    pair_first,
+    mode_first,
+    degenerate,
+    clear,
 ):
     """Parallel twin of :func:`discrete_serial` (prange over movers, then over plan groups)."""
     # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
-    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
+    (
+        a0,
+        a1,
+        a2,
+        a3,
+        a4,
+        a5,
+        a6,
+        a7,
+        a8,
+        a9,
+        a10,
+        a11,
+        a12,
+        a13,
+        a14,
+        a15,
+        a16,
+        a17,
+        a18,
+        a19,
+        a20,
+        a21,
+        a22,
+        a23,
+        a24,
+        a25,
+        a26,
+        a27,
+        a28,
+        a29,
+        a30,
+        a31,
+    ) = scene
     for p in prange(a4.shape[0]):
-        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-              a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        sc1 = (
+            a0,
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+            a7,
+            a8,
+            a9,
+            a10,
+            a11,
+            a12,
+            a13,
+            a14,
+            a15,
+            a16,
+            a17,
+            a18,
+            a19,
+            a20,
+            a21,
+            a22,
+            a23,
+            a24,
+            a25,
+            a26,
+            a27,
+            a28,
+            a29,
+            a30,
+            a31,
+        )
         _plan_poses(sc1, p, times, epose, eok, eaabb, margin)
     for j in prange(a12.shape[0]):
-        sc2 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-              a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
+        sc2 = (
+            a0,
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+            a7,
+            a8,
+            a9,
+            a10,
+            a11,
+            a12,
+            a13,
+            a14,
+            a15,
+            a16,
+            a17,
+            a18,
+            a19,
+            a20,
+            a21,
+            a22,
+            a23,
+            a24,
+            a25,
+            a26,
+            a27,
+            a28,
+            a29,
+            a30,
+            a31,
+        )
         _slot_poses(sc2, j, times, spose, sok, sdefined, srect, saabb, margin)
     for g in prange(groups.shape[0] - 1):
-        sc3 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-              a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
-        _discrete_group(sc3, g, times, groups, order, n_modes, margin, pairs, detail, clearance, cap,
-                        epose, eok, eaabb, spose, sok, sdefined, srect, saabb,
-                        first, first_actor, first_mode, pair_first, mode_first, degenerate, clear)
+        sc3 = (
+            a0,
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+            a7,
+            a8,
+            a9,
+            a10,
+            a11,
+            a12,
+            a13,
+            a14,
+            a15,
+            a16,
+            a17,
+            a18,
+            a19,
+            a20,
+            a21,
+            a22,
+            a23,
+            a24,
+            a25,
+            a26,
+            a27,
+            a28,
+            a29,
+            a30,
+            a31,
+        )
+        _discrete_group(
+            sc3,
+            g,
+            times,
+            groups,
+            order,
+            n_modes,
+            margin,
+            pairs,
+            detail,
+            clearance,
+            cap,
+            epose,
+            eok,
+            eaabb,
+            spose,
+            sok,
+            sdefined,
+            srect,
+            saabb,
+            first,
+            first_actor,
+            first_mode,
+            pair_first,
+            mode_first,
+            degenerate,
+            clear,
+        )

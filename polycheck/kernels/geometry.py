@@ -79,7 +79,9 @@ def sat_gap(pa: NDArrayFloat, na: int, pb: NDArrayFloat, nb: int) -> float:  # p
 
 
 @njit(cache=True, nogil=True)
-def sat_best_axis(pa: NDArrayFloat, na: int, pb: NDArrayFloat, nb: int) -> tuple[float, float, float]:  # pragma: no cover - compiled
+def sat_best_axis(
+    pa: NDArrayFloat, na: int, pb: NDArrayFloat, nb: int
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
     """Like :func:`sat_gap`, also returning the best axis ``(ex, ey)``, oriented from the first polygon
     towards the second (the gap is ``min_b (q . e) - max_a (q . e)``)."""
     best = -math.inf
@@ -161,7 +163,9 @@ def _contains_point(p: NDArrayFloat, n: int, x: float, y: float) -> bool:  # pra
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _segments_intersect(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float, dy: float) -> bool:
+def _segments_intersect(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float, dy: float
+) -> bool:
     d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
     d2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
     d3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
@@ -170,7 +174,9 @@ def _segments_intersect(ax: float, ay: float, bx: float, by: float, cx: float, c
 
 
 @njit(cache=True, nogil=True)
-def polygon_distance(pa: NDArrayFloat, na: int, pb: NDArrayFloat, nb: int) -> float:  # pragma: no cover - compiled
+def polygon_distance(
+    pa: NDArrayFloat, na: int, pb: NDArrayFloat, nb: int
+) -> float:  # pragma: no cover - compiled
     """Exact Euclidean distance between two convex polygons (points and segments allowed); 0 if they meet."""
     if na >= 3 and nb >= 3:
         if sat_gap(pa, na, pb, nb) <= 0.0:
@@ -190,7 +196,9 @@ def polygon_distance(pa: NDArrayFloat, na: int, pb: NDArrayFloat, nb: int) -> fl
         i2 = i + 1 if i + 1 < na else 0
         for j in range(eb):
             j2 = j + 1 if j + 1 < nb else 0
-            if _segments_intersect(pa[i, 0], pa[i, 1], pa[i2, 0], pa[i2, 1], pb[j, 0], pb[j, 1], pb[j2, 0], pb[j2, 1]):
+            if _segments_intersect(
+                pa[i, 0], pa[i, 1], pa[i2, 0], pa[i2, 1], pb[j, 0], pb[j, 1], pb[j2, 0], pb[j2, 1]
+            ):
                 return 0.0
     best = math.inf
     for k in range(2):
@@ -205,12 +213,16 @@ def polygon_distance(pa: NDArrayFloat, na: int, pb: NDArrayFloat, nb: int) -> fl
                 continue
             for j in range(edges):
                 j2 = j + 1 if j + 1 < m else 0
-                best = min(best, _point_segment_distance(p[i, 0], p[i, 1], q[j, 0], q[j, 1], q[j2, 0], q[j2, 1]))
+                best = min(
+                    best, _point_segment_distance(p[i, 0], p[i, 1], q[j, 0], q[j, 1], q[j2, 0], q[j2, 1])
+                )
     return best
 
 
 @njit(cache=True, nogil=True)
-def place(core: NDArrayFloat, n: int, x: float, y: float, cos: float, sin: float, out: NDArrayFloat) -> None:  # pragma: no cover - compiled
+def place(
+    core: NDArrayFloat, n: int, x: float, y: float, cos: float, sin: float, out: NDArrayFloat
+) -> None:  # pragma: no cover - compiled
     """World vertices of a body-frame polygon at pose (x, y, heading with cos/sin)."""
     for i in range(n):
         out[i, 0] = x + cos * core[i, 0] - sin * core[i, 1]
@@ -218,7 +230,9 @@ def place(core: NDArrayFloat, n: int, x: float, y: float, cos: float, sin: float
 
 
 @njit(cache=True, nogil=True)
-def minkowski_rect(p: NDArrayFloat, n: int, qx: float, qy: float, cos: float, sin: float, out: NDArrayFloat) -> int:  # pragma: no cover - compiled
+def minkowski_rect(
+    p: NDArrayFloat, n: int, qx: float, qy: float, cos: float, sin: float, out: NDArrayFloat
+) -> int:  # pragma: no cover - compiled
     """Vertices of ``polygon ⊕ rectangle`` (half sides qx, qy, axes at angle (cos, sin)), counter-clockwise.
 
     Built as the convex hull of all vertex sums (<= 4 n points, gift wrapping), so degenerate inputs
@@ -272,8 +286,18 @@ def convex_hull(pts: NDArrayFloat, m: int, out: NDArrayFloat) -> int:  # pragma:
 
 @njit(cache=True, nogil=True, inline="always")
 def box_gap(
-    ax: float, ay: float, ac: float, as_: float, ah: float, aw: float,
-    bx: float, by: float, bc: float, bs: float, bh: float, bw: float,
+    ax: float,
+    ay: float,
+    ac: float,
+    as_: float,
+    ah: float,
+    aw: float,
+    bx: float,
+    by: float,
+    bc: float,
+    bs: float,
+    bh: float,
+    bw: float,
 ) -> tuple[float, float, float]:  # pragma: no cover - compiled
     """Separating-axis gap of two rectangles and its axis, oriented from a towards b.
 
@@ -319,7 +343,9 @@ def box_gap(
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _point_rect_distance(px: float, py: float, cx: float, cy: float, c: float, s: float, h: float, w: float) -> float:
+def _point_rect_distance(
+    px: float, py: float, cx: float, cy: float, c: float, s: float, h: float, w: float
+) -> float:
     dx = px - cx
     dy = py - cy
     u = abs(dx * c + dy * s) - h
@@ -329,8 +355,18 @@ def _point_rect_distance(px: float, py: float, cx: float, cy: float, c: float, s
 
 @njit(cache=True, nogil=True)
 def box_distance(
-    ax: float, ay: float, ac: float, as_: float, ah: float, aw: float,
-    bx: float, by: float, bc: float, bs: float, bh: float, bw: float,
+    ax: float,
+    ay: float,
+    ac: float,
+    as_: float,
+    ah: float,
+    aw: float,
+    bx: float,
+    by: float,
+    bc: float,
+    bs: float,
+    bh: float,
+    bw: float,
 ) -> float:  # pragma: no cover - compiled
     """Exact Euclidean distance between two rectangles (0 if they overlap); arguments as in :func:`box_gap`.
 

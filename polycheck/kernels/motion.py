@@ -85,8 +85,16 @@ def to_bernstein(
 
 @njit(cache=True, nogil=True, inline="always")
 def _bernstein(
-    src: NDArrayFloat, j: int, off: int, deg: int, ta: float, tb: float, work: NDArrayFloat, row: int,
-    mats: NDArrayFloat, k: int,
+    src: NDArrayFloat,
+    j: int,
+    off: int,
+    deg: int,
+    ta: float,
+    tb: float,
+    work: NDArrayFloat,
+    row: int,
+    mats: NDArrayFloat,
+    k: int,
 ) -> None:
     """:func:`to_bernstein`, or a product with the precomputed matrix ``mats[k, deg]`` when ``k >= 0``."""
     if k < 0:
@@ -100,7 +108,9 @@ def _bernstein(
 
 
 @njit(cache=True, nogil=True)
-def bernstein_matrices(edges: NDArrayFloat, horizon: float, size: int) -> NDArrayFloat:  # pragma: no cover - compiled
+def bernstein_matrices(
+    edges: NDArrayFloat, horizon: float, size: int
+) -> NDArrayFloat:  # pragma: no cover - compiled
     """``(S, 2 size, 2 size, 2 size)``: per slab ``[edges[k], edges[k + 1]]`` (seconds, tau = t / horizon)
     and degree d, the matrix taking power coefficients to Bernstein control points on the slab."""
     n_slabs = edges.shape[0] - 1
@@ -204,8 +214,17 @@ def waypoint_pose(mw: NDArrayFloat, j: int, i: int, t: float, out: NDArrayFloat)
 
 @njit(cache=True, nogil=True)
 def mover_bound(  # type: ignore[no-untyped-def]  # pragma: no cover
-    mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, out: NDArrayFloat,
-    mats: NDArrayFloat, k: int = -1,
+    mi,
+    mf,
+    mc,
+    mw,
+    j: int,
+    a: float,
+    b: float,
+    work: NDArrayFloat,
+    out: NDArrayFloat,
+    mats: NDArrayFloat,
+    k: int = -1,
 ) -> bool:
     """Bound of mover ``j`` over ``[a, b]`` into ``out`` (see the module docstring).
 
@@ -447,8 +466,14 @@ def path_box(mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, out
 
 @njit(cache=True, nogil=True)
 def project_bound(
-    bound: NDArrayFloat, core: NDArrayFloat, n: int, radius: float, rho: float, rect: NDArrayFloat,
-    ex: float, ey: float,
+    bound: NDArrayFloat,
+    core: NDArrayFloat,
+    n: int,
+    radius: float,
+    rho: float,
+    rect: NDArrayFloat,
+    ex: float,
+    ey: float,
 ) -> tuple[float, float]:  # pragma: no cover - compiled
     """Projection interval onto the unit axis ``(ex, ey)`` of the region swept by a body shape (convex
     ``core[:n]`` grown by ``radius``; ``rho`` = max |core vertex|) moving within ``bound``, further grown
@@ -475,8 +500,18 @@ def project_bound(
 
 @njit(cache=True, nogil=True)
 def bound_gap(
-    ba: NDArrayFloat, core_a: NDArrayFloat, na: int, ra: float, rho_a: float, rect_a: NDArrayFloat,
-    bb: NDArrayFloat, core_b: NDArrayFloat, nb: int, rb: float, rho_b: float, rect_b: NDArrayFloat,
+    ba: NDArrayFloat,
+    core_a: NDArrayFloat,
+    na: int,
+    ra: float,
+    rho_a: float,
+    rect_a: NDArrayFloat,
+    bb: NDArrayFloat,
+    core_b: NDArrayFloat,
+    nb: int,
+    rb: float,
+    rho_b: float,
+    rect_b: NDArrayFloat,
 ) -> float:  # pragma: no cover - compiled
     """Separation of two swept regions: the largest projection gap over the axes of both reference
     frames and the axis between the path centres. > 0 proves they never meet during the interval."""
@@ -507,7 +542,13 @@ def bound_gap(
 
 @njit(cache=True, nogil=True)
 def bound_aabb(
-    bound: NDArrayFloat, core: NDArrayFloat, n: int, radius: float, rho: float, rect: NDArrayFloat, out: NDArrayFloat
+    bound: NDArrayFloat,
+    core: NDArrayFloat,
+    n: int,
+    radius: float,
+    rho: float,
+    rect: NDArrayFloat,
+    out: NDArrayFloat,
 ) -> None:  # pragma: no cover - compiled
     """World AABB ``(xmin, xmax, ymin, ymax)`` of a swept region."""
     out[0], out[1] = project_bound(bound, core, n, radius, rho, rect, 1.0, 0.0)
@@ -580,14 +621,16 @@ def effective_degree(coef: NDArrayFloat) -> NDArrayInt:
 
 
 def _poly_products(a: NDArrayFloat, b: NDArrayFloat) -> NDArrayFloat:
-    """Row-wise polynomial products of ``(N, Da)`` and ``(N, Db)`` coefficient arrays: ``(N, Da + Db - 1)``."""
+    """Row-wise products of ``(N, Da)`` and ``(N, Db)`` power coefficients: ``(N, Da + Db - 1)``."""
     out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1))
     for i in range(a.shape[1]):
         out[:, i : i + b.shape[1]] += a[:, i : i + 1] * b
     return out
 
 
-def heading_rate_polynomials(coef: NDArrayFloat, deg: NDArrayInt) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayInt]:
+def heading_rate_polynomials(
+    coef: NDArrayFloat, deg: NDArrayInt
+) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayInt]:
     """Numerator ``c s' - s c'`` and denominator ``s^2 + c^2`` (d/dtau) as ``(N, 2 D)`` power coefficients.
 
     Rows are padded with zero high-order coefficients, so the products are exact for every row; the

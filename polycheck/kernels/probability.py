@@ -27,7 +27,11 @@ from numba import njit, prange
 from polycheck._typing import NDArrayFloat
 from polycheck.kernels.collide import _buffers, _width
 from polycheck.kernels.geometry import convex_hull
-from polycheck.kernels.laplace import laplace_polygon_probability, laplace_rounded_polygon_probability, laplace_tail_bound
+from polycheck.kernels.laplace import (
+    laplace_polygon_probability,
+    laplace_rounded_polygon_probability,
+    laplace_tail_bound,
+)
 from polycheck.kernels.motion import mover_pose, to_bernstein, waypoint_segment
 
 SQRT2 = math.sqrt(2.0)
@@ -52,8 +56,10 @@ def _scale_at(scene, j: int, t: float) -> tuple[float, float]:  # type: ignore[n
         return wsc[j, 0, 0], wsc[j, 0, 1]
     i = waypoint_segment(smw, j, count, t)
     f = min(1.0, max(0.0, (t - smw[j, i, 0]) / (smw[j, i + 1, 0] - smw[j, i, 0])))
-    return (wsc[j, i, 0] + f * (wsc[j, i + 1, 0] - wsc[j, i, 0]),
-            wsc[j, i, 1] + f * (wsc[j, i + 1, 1] - wsc[j, i, 1]))
+    return (
+        wsc[j, i, 0] + f * (wsc[j, i + 1, 0] - wsc[j, i, 0]),
+        wsc[j, i, 1] + f * (wsc[j, i + 1, 1] - wsc[j, i, 1]),
+    )
 
 
 @njit(cache=True, nogil=True)
@@ -119,11 +125,29 @@ def _instant_bound(scene, p: int, j: int, t: float, margin: float, ep, sp, px, p
 
 @njit(cache=True, nogil=True)
 def _instant_probability(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, p: int, j: int, t: float, margin: float, best: float, floor: float, buf, px, py, pts, hull,
+    scene,
+    p: int,
+    j: int,
+    t: float,
+    margin: float,
+    best: float,
+    floor: float,
+    buf,
+    px,
+    py,
+    pts,
+    hull,
 ) -> tuple[float, int]:
     """``(probability at t or 0 when provably <= max(floor, best), integrals evaluated)``."""
     ecore, sact = scene[4], scene[12]
-    pstart, vstart, prad, verts, arho, aframe = scene[16], scene[17], scene[18], scene[19], scene[20], scene[29]
+    pstart, vstart, prad, verts, arho, aframe = (
+        scene[16],
+        scene[17],
+        scene[18],
+        scene[19],
+        scene[20],
+        scene[29],
+    )
     ep, sp = buf[4], buf[11]
     mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
     ok = mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
@@ -178,8 +202,24 @@ def _instant_probability(  # type: ignore[no-untyped-def]  # pragma: no cover - 
 
 @njit(cache=True, nogil=True)
 def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, g, groups, order, edges, grid, grid_lo, grid_hi, margin, floor, contact, sbound, svalid, evalid, eaabb,
-    smax, slot_prob, integrals,
+    scene,
+    g,
+    groups,
+    order,
+    edges,
+    grid,
+    grid_lo,
+    grid_hi,
+    margin,
+    floor,
+    contact,
+    sbound,
+    svalid,
+    evalid,
+    eaabb,
+    smax,
+    slot_prob,
+    integrals,
 ):
     """Max over instants of the collision probability per (plan, slot) for the plans of group g.
 
@@ -245,8 +285,9 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
                         top = i
                 if cand_b[top] <= best:
                     break
-                value, count = _instant_probability(scene, p, j, cand_t[top], margin, best, floor, buf, px, py,
-                                                    pts, hull)
+                value, count = _instant_probability(
+                    scene, p, j, cand_t[top], margin, best, floor, buf, px, py, pts, hull
+                )
                 integrals[p] += count
                 best = max(best, value)
                 n -= 1
@@ -270,28 +311,158 @@ def _slot_scale_max(scene, edges, svalid, smax) -> None:  # type: ignore[no-unty
 
 @njit(cache=True, nogil=True)
 def probability_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, groups, order, edges, grid, grid_lo, grid_hi, margin, floor, contact, sbound, svalid, evalid, eaabb,
-    smax, slot_prob, integrals,
+    scene,
+    groups,
+    order,
+    edges,
+    grid,
+    grid_lo,
+    grid_hi,
+    margin,
+    floor,
+    contact,
+    sbound,
+    svalid,
+    evalid,
+    eaabb,
+    smax,
+    slot_prob,
+    integrals,
 ):
     """Per (plan, slot) maximum collision probability over the instants ``grid`` (and contacts), serial."""
     _slot_scale_max(scene, edges, svalid, smax)
     for g in range(groups.shape[0] - 1):
-        _probability_group(scene, g, groups, order, edges, grid, grid_lo, grid_hi, margin, floor, contact, sbound,
-                           svalid, evalid, eaabb, smax, slot_prob, integrals)
+        _probability_group(
+            scene,
+            g,
+            groups,
+            order,
+            edges,
+            grid,
+            grid_lo,
+            grid_hi,
+            margin,
+            floor,
+            contact,
+            sbound,
+            svalid,
+            evalid,
+            eaabb,
+            smax,
+            slot_prob,
+            integrals,
+        )
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def probability_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene, groups, order, edges, grid, grid_lo, grid_hi, margin, floor, contact, sbound, svalid, evalid, eaabb,
-    smax, slot_prob, integrals,
+    scene,
+    groups,
+    order,
+    edges,
+    grid,
+    grid_lo,
+    grid_hi,
+    margin,
+    floor,
+    contact,
+    sbound,
+    svalid,
+    evalid,
+    eaabb,
+    smax,
+    slot_prob,
+    integrals,
 ):
     """Parallel twin of :func:`probability_serial` (prange over plan groups)."""
     _slot_scale_max(scene, edges, svalid, smax)
     # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
-    (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-     a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31) = scene
+    (
+        a0,
+        a1,
+        a2,
+        a3,
+        a4,
+        a5,
+        a6,
+        a7,
+        a8,
+        a9,
+        a10,
+        a11,
+        a12,
+        a13,
+        a14,
+        a15,
+        a16,
+        a17,
+        a18,
+        a19,
+        a20,
+        a21,
+        a22,
+        a23,
+        a24,
+        a25,
+        a26,
+        a27,
+        a28,
+        a29,
+        a30,
+        a31,
+    ) = scene
     for g in prange(groups.shape[0] - 1):
-        sc1 = (a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14, a15,
-               a16, a17, a18, a19, a20, a21, a22, a23, a24, a25, a26, a27, a28, a29, a30, a31)
-        _probability_group(sc1, g, groups, order, edges, grid, grid_lo, grid_hi, margin, floor, contact, sbound,
-                           svalid, evalid, eaabb, smax, slot_prob, integrals)
+        sc1 = (
+            a0,
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+            a7,
+            a8,
+            a9,
+            a10,
+            a11,
+            a12,
+            a13,
+            a14,
+            a15,
+            a16,
+            a17,
+            a18,
+            a19,
+            a20,
+            a21,
+            a22,
+            a23,
+            a24,
+            a25,
+            a26,
+            a27,
+            a28,
+            a29,
+            a30,
+            a31,
+        )
+        _probability_group(
+            sc1,
+            g,
+            groups,
+            order,
+            edges,
+            grid,
+            grid_lo,
+            grid_hi,
+            margin,
+            floor,
+            contact,
+            sbound,
+            svalid,
+            evalid,
+            eaabb,
+            smax,
+            slot_prob,
+            integrals,
+        )

@@ -1,4 +1,4 @@
-"""The label-fitting study (paper Fig. 1): how well do P2/P3/P4 polynomials fit recorded boxes?
+"""The label-fitting study (paper Fig. 1): how well P2/P3/P4 polynomials fit recorded boxes.
 
 For every track long enough, one window per track (its first ``horizon`` seconds, taken by time, so
 non-uniform timestamps are fine) is fitted by :func:`polycheck.fit` at each degree, and the paper's metric,
@@ -58,7 +58,9 @@ class WindowSet:
     features: dict[str, list[float]] = field(default_factory=dict)
 
 
-def window_of(t: NDArrayFloat, poses: NDArrayFloat, horizon: float) -> tuple[NDArrayFloat, NDArrayFloat] | None:
+def window_of(
+    t: NDArrayFloat, poses: NDArrayFloat, horizon: float
+) -> tuple[NDArrayFloat, NDArrayFloat] | None:
     """The first ``horizon`` seconds of a track, by time: ``(K,)`` times from 0 and ``(K, 3)`` poses.
 
     None when the track is shorter than ``horizon``. A tolerance of a quarter of the smallest step absorbs
@@ -121,7 +123,7 @@ def _fit_rows(
     """Max corner errors of the three rows for a batch of windows at one degree (runs in a worker)."""
     times_list, poses_list, extents, degree = job
     rows: dict[str, list[float]] = {row: [] for row in ROWS}
-    for times, poses, extent in zip(times_list, poses_list, extents):
+    for times, poses, extent in zip(times_list, poses_list, extents, strict=True):
         traj, info = fit(times, poses, degree, extent=extent, return_info=True)
         assert isinstance(info, FitInfo)
         rows["refined"].append(float(corner_errors(traj, times, poses, extent).max()))
@@ -155,10 +157,10 @@ def fit_window_set(ws: WindowSet, degrees: Sequence[int], workers: int = 1) -> N
         results = [_fit_rows(job) for job in jobs]
     for d in degrees:
         ws.errors[f"P{d}"] = {row: [] for row in ROWS}
-    for job, rows in zip(jobs, results):
+    for job, rows in zip(jobs, results, strict=True):
         for row, values in rows.items():
             ws.errors[f"P{job[3]}"][row].extend(values)
-    for times, poses in zip(ws.times, ws.poses):
+    for times, poses in zip(ws.times, ws.poses, strict=True):
         for name, value in window_features(times, poses).items():
             ws.features.setdefault(name, []).append(value)
 
@@ -195,8 +197,12 @@ def summarise(ws: WindowSet) -> dict[str, Any]:
             "fail_rate_top_decile_jerk": float(fail[top_jerk].mean()) if top_jerk.any() else None,
             "fail_rate_rest_jerk": float(fail[~top_jerk].mean()) if (~top_jerk).any() else None,
             "worst": [
-                {"scene_id": ws.keys[i][0], "track_id": ws.keys[i][1], "error_m": float(err[i]),
-                 **{k: float(v[i]) for k, v in ws.features.items()}}
+                {
+                    "scene_id": ws.keys[i][0],
+                    "track_id": ws.keys[i][1],
+                    "error_m": float(err[i]),
+                    **{k: float(v[i]) for k, v in ws.features.items()},
+                }
                 for i in np.argsort(-err)[:5]
             ],
         }
@@ -206,7 +212,8 @@ def summarise(ws: WindowSet) -> dict[str, Any]:
 def markdown_table(summary: dict[str, Any]) -> str:
     """The README table: fraction below 1.3 m per type, horizon, degree and row, paper beside it."""
     lines = [
-        "| agent type | horizon | windows | degree | refined < 1.3 m | linear < 1.3 m | centroid < 1.3 m | paper |",
+        "| agent type | horizon | windows | degree | refined < 1.3 m | linear < 1.3 m | centroid < 1.3 m "
+        "| paper |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for agent_type, by_horizon in summary["results"].items():
@@ -217,7 +224,9 @@ def markdown_table(summary: dict[str, Any]) -> str:
                 if agent_type == "vehicle" and horizon == "8.0" and degree in PAPER_BELOW_1_3M_8S_VEHICLES:
                     paper = f"{100 * PAPER_BELOW_1_3M_8S_VEHICLES[degree]:.1f} %"
                 lines.append(
-                    f"| {agent_type} | {float(horizon):g} s | {entry['windows']} | {degree} | " + " | ".join(cells) + f" | {paper} |"
+                    f"| {agent_type} | {float(horizon):g} s | {entry['windows']} | {degree} | "
+                    + " | ".join(cells)
+                    + f" | {paper} |"
                 )
     return "\n".join(lines) + "\n"
 
@@ -234,18 +243,30 @@ def plot_cdfs(sets: dict[tuple[str, float], WindowSet], out_dir: Path) -> list[P
     for agent_type in sorted({k[0] for k in sets}):
         horizons = sorted(h for (a, h) in sets if a == agent_type)
         fig, axes = plt.subplots(1, len(horizons), figsize=(5.5 * len(horizons), 4.2), squeeze=False)
-        for ax, horizon in zip(axes[0], horizons):
+        for ax, horizon in zip(axes[0], horizons, strict=True):
             ws = sets[(agent_type, horizon)]
             for i, (degree, rows) in enumerate(ws.errors.items()):
                 for row, values in rows.items():
                     err = np.sort(np.asarray(values))
                     frac = np.arange(1, len(err) + 1) / len(err)
-                    ax.step(err, frac, where="post", color=f"C{i}", ls=styles[row],
-                            label=f"{degree} {row}" if row != "centroid" or i == 0 else None)
+                    ax.step(
+                        err,
+                        frac,
+                        where="post",
+                        color=f"C{i}",
+                        ls=styles[row],
+                        label=f"{degree} {row}" if row != "centroid" or i == 0 else None,
+                    )
             ax.axvline(THRESHOLD_M, color="grey", lw=0.8)
             if agent_type == "vehicle" and horizon == 8.0:
-                for degree, frac in PAPER_BELOW_1_3M_8S_VEHICLES.items():
-                    ax.plot([THRESHOLD_M], [frac], "k^" if degree == "P2" else "kv", ms=6, label=f"paper {degree}")
+                for degree, paper in PAPER_BELOW_1_3M_8S_VEHICLES.items():
+                    ax.plot(
+                        [THRESHOLD_M],
+                        [paper],
+                        "k^" if degree == "P2" else "kv",
+                        ms=6,
+                        label=f"paper {degree}",
+                    )
             ax.set_xscale("log")
             ax.set_xlim(1e-2, 10)
             ax.set_ylim(0, 1.01)
@@ -273,7 +294,6 @@ def plot_worst(ws: WindowSet, out_dir: Path, degree: int = 2) -> Path:
     i = int(np.argmax(errors))
     times, poses, extent = ws.times[i], ws.poses[i], ws.extents[i]
     traj = fit(times, poses, degree)
-    assert not isinstance(traj, tuple)
     fitted = traj.corners(times, extent)
     from polycheck.fitting import _recorded_corners
 
@@ -332,14 +352,16 @@ def run_study(
         "windowing": "one window per track: its first `horizon` seconds, taken by time",
         "threshold_m": THRESHOLD_M,
         "results": results,
-        "paper": {"vehicle_8s_below_1.3m": PAPER_BELOW_1_3M_8S_VEHICLES,
-                  "paper_md_ngsim_linear_below_1.3m": PAPER_MD_NGSIM_LINEAR},
+        "paper": {
+            "vehicle_8s_below_1.3m": PAPER_BELOW_1_3M_8S_VEHICLES,
+            "paper_md_ngsim_linear_below_1.3m": PAPER_MD_NGSIM_LINEAR,
+        },
         "seconds": round(time.perf_counter() - started, 2),
     }
     (out_dir / "fit_study.md").write_text(markdown_table(summary))
     if plots:
         written = plot_cdfs(sets, out_dir)
-        for (agent_type, _horizon), ws in sets.items():
+        for ws in sets.values():
             if ws.keys and "P2" in ws.errors:
                 written.append(plot_worst(ws, out_dir))
         summary["figures"] = [p.name for p in written]
@@ -348,14 +370,22 @@ def run_study(
 
 
 def _add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--data", nargs="+", default=["data/sample/ngsim_tracks.csv.gz"],
-                        help="track tables, CommonRoad XML files, SinD CSVs or directories of them")
+    parser.add_argument(
+        "--data",
+        nargs="+",
+        default=["data/sample/ngsim_tracks.csv.gz"],
+        help="track tables, CommonRoad XML files, SinD CSVs or directories of them",
+    )
     parser.add_argument("--out", default="out/fit-study", help="output directory")
     parser.add_argument("--horizons", default="4,8", help="window lengths in seconds, comma separated")
     parser.add_argument("--degrees", default="2,3,4", help="polynomial degrees, comma separated")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNGs (no matplotlib needed)")
-    parser.add_argument("--workers", type=int, default=None, help="processes for the fits (default: CPU count)")
-    parser.add_argument("--max-tracks", type=int, default=None, help="use N tracks spread over the data (smoke runs)")
+    parser.add_argument(
+        "--workers", type=int, default=None, help="processes for the fits (default: CPU count)"
+    )
+    parser.add_argument(
+        "--max-tracks", type=int, default=None, help="use N tracks spread over the data (smoke runs)"
+    )
 
 
 def _run(args: argparse.Namespace) -> int:
