@@ -257,7 +257,10 @@ def check(
             clearance_cap=cap,
             dt=dt,
         )
-    non_native = [a for a, shape in enumerate(pred.shapes) if not is_native(shape)]
+    non_native = getattr(pred, "_non_native", None)  # shapes are immutable: decided once per prediction set
+    if non_native is None:
+        non_native = [a for a, shape in enumerate(pred.shapes) if not is_native(shape)]
+        pred._non_native = non_native  # type: ignore[attr-defined]
     if non_native:
         from polycheck.fcl_backend import check_mixed
 

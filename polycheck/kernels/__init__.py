@@ -8,6 +8,9 @@ only, so after an update that changes one kernel module, a kernel in another mod
 machine code that inlined the old one. The cache therefore lives in a directory named after a hash of
 all kernel sources (under ``NUMBA_CACHE_DIR`` when set, else the user's cache directory): a changed
 source set compiles afresh, never mixes.
+
+numba's OpenMP threads wait passively (``OMP_WAIT_POLICY=PASSIVE``) unless the environment says otherwise:
+spinning idle threads slowed 2-thread calls by 5-40x whenever the machine was shared.
 """
 
 from __future__ import annotations
@@ -29,6 +32,13 @@ def _cache_dir() -> str:
     return os.path.join(root, f"kernels-{digest.hexdigest()[:16]}")
 
 
+def _configure_threads() -> None:
+    # numba's OpenMP layer spins its idle threads by default; on a shared machine (a planner beside other
+    # processes, CI runners) that made 2-thread calls 5-40x slower than 1-thread ones in our benchmarks.
+    # Passive waiting costs microseconds per parallel region. An explicit setting wins.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+
 def _configure_cache() -> None:
     import numba
 
@@ -36,4 +46,5 @@ def _configure_cache() -> None:
     setattr(numba.config, "CACHE_DIR", _cache_dir())  # noqa: B010  (numba.config has no stubs)
 
 
+_configure_threads()
 _configure_cache()

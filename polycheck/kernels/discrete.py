@@ -27,35 +27,57 @@ def _plan_poses(scene, p, times, epose, eok, eaabb, margin):  # type: ignore[no-
     n_t = times.shape[0]
     seg = 0
     count = emi[p, 3]
+    walk = emi[p, 0] == 1 and count > 1
     for i in range(n_t):
         t = times[i]
         eok[p, i] = estart[p] <= t <= eend[p]
         if not eok[p, i]:
             continue
-        if emi[p, 0] == 1 and count > 1:  # waypoints: the instants increase, so walk the segments
+        if walk:  # waypoints: the instants increase, so walk the segments
             tq = t - emf[p, 1]  # on the plan's clock
             while seg < count - 2 and emw[p, seg + 1, 0] <= tq:
                 seg += 1
-            waypoint_pose(emw, p, seg, tq, epose[p, i])
+            f = (tq - emw[p, seg, 0]) / (emw[p, seg + 1, 0] - emw[p, seg, 0])
+            if f <= 0.0 or f >= 1.0:  # on a waypoint: its stored cos / sin
+                w = seg if f <= 0.0 else seg + 1
+                epose[p, i, 0] = emw[p, w, 1]
+                epose[p, i, 1] = emw[p, w, 2]
+                epose[p, i, 2] = emw[p, w, 4]
+                epose[p, i, 3] = emw[p, w, 5]
+            else:
+                epose[p, i, 0] = emw[p, seg, 1] + f * (emw[p, seg + 1, 1] - emw[p, seg, 1])
+                epose[p, i, 1] = emw[p, seg, 2] + f * (emw[p, seg + 1, 2] - emw[p, seg, 2])
+                theta = emw[p, seg, 3] + f * (emw[p, seg + 1, 3] - emw[p, seg, 3])
+                epose[p, i, 2] = math.cos(theta)
+                epose[p, i, 3] = math.sin(theta)
         else:
             mover_pose(emi, emf, emc, emw, p, t, epose[p, i])
+    # the box: centre ref_offset ahead of the reference point, half sizes (h, w)
+    off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
+    h = 0.5 * (ecore[p, 0, 0] - ecore[p, 1, 0])
+    w = ecore[p, 0, 1]
     for k in range(eaabb.shape[1]):
-        box = eaabb[p, k]
-        box[0] = INF
-        box[1] = -INF
-        box[2] = INF
-        box[3] = -INF
+        x0 = INF
+        x1 = -INF
+        y0 = INF
+        y1 = -INF
         for i in range(k * CHUNK, min(n_t, (k + 1) * CHUNK)):
             if not eok[p, i]:
                 continue
-            x, y, c, s = epose[p, i, 0], epose[p, i, 1], epose[p, i, 2], epose[p, i, 3]
-            for v in range(4):
-                wx = x + c * ecore[p, v, 0] - s * ecore[p, v, 1]
-                wy = y + s * ecore[p, v, 0] + c * ecore[p, v, 1]
-                box[0] = min(box[0], wx - margin)
-                box[1] = max(box[1], wx + margin)
-                box[2] = min(box[2], wy - margin)
-                box[3] = max(box[3], wy + margin)
+            c = epose[p, i, 2]
+            s_ = epose[p, i, 3]
+            cx = epose[p, i, 0] + c * off
+            cy = epose[p, i, 1] + s_ * off
+            ex = h * abs(c) + w * abs(s_)
+            ey = h * abs(s_) + w * abs(c)
+            x0 = min(x0, cx - ex)
+            x1 = max(x1, cx + ex)
+            y0 = min(y0, cy - ey)
+            y1 = max(y1, cy + ey)
+        eaabb[p, k, 0] = x0 - margin
+        eaabb[p, k, 1] = x1 + margin
+        eaabb[p, k, 2] = y0 - margin
+        eaabb[p, k, 3] = y1 + margin
 
 
 @njit(cache=True, nogil=True)
@@ -70,12 +92,37 @@ def _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin):  #
     confident = scene[24] > 0.0 and scene[28][j]
     seg = 0
     count = smi[j, 3]
+    poly = smi[j, 0] == 0
+    size = smc.shape[1] // 10
+    d = smi[j, 1]
     for i in range(n_t):
         t = times[i]
         sok[j, i] = sactive[j] and sstart[j] <= t <= send[j]
         if not sok[j, i]:
             continue
-        if smi[j, 0] == 1 and count > 1:
+        if poly:  # Horner on the four components, written in place
+            tau = (t - smf[j, 1]) / smf[j, 0]
+            x = smc[j, d]
+            y = smc[j, size + d]
+            sv = smc[j, 2 * size + d]
+            cv = smc[j, 3 * size + d]
+            for n in range(d - 1, -1, -1):
+                x = x * tau + smc[j, n]
+                y = y * tau + smc[j, size + n]
+                sv = sv * tau + smc[j, 2 * size + n]
+                cv = cv * tau + smc[j, 3 * size + n]
+            norm = math.sqrt(sv * sv + cv * cv)
+            spose[j, i, 0] = x
+            spose[j, i, 1] = y
+            if norm < 1e-9:
+                spose[j, i, 2] = 1.0
+                spose[j, i, 3] = 0.0
+                sdefined[j, i] = False
+            else:
+                spose[j, i, 2] = cv / norm
+                spose[j, i, 3] = sv / norm
+                sdefined[j, i] = True
+        elif count > 1:
             while seg < count - 2 and smw[j, seg + 1, 0] <= t:
                 seg += 1
             sdefined[j, i] = waypoint_pose(smw, j, seg, t, spose[j, i])
@@ -85,22 +132,27 @@ def _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin):  #
             conf_rect(scene, j, t, rect)
             srect[j, i, 0] = rect[0]
             srect[j, i, 1] = rect[1]
-    ext = arho[act]
+    ext = arho[act] + margin
     for k in range(saabb.shape[1]):
-        box = saabb[j, k]
-        box[0] = INF
-        box[1] = -INF
-        box[2] = INF
-        box[3] = -INF
+        x0 = INF
+        x1 = -INF
+        y0 = INF
+        y1 = -INF
         for i in range(k * CHUNK, min(n_t, (k + 1) * CHUNK)):
             if not sok[j, i]:
                 continue
-            # circumscribed disc plus the confidence rectangle: cheap and exact enough for a broad phase
-            grow = ext + margin + math.hypot(srect[j, i, 0], srect[j, i, 1])
-            box[0] = min(box[0], spose[j, i, 0] - grow)
-            box[1] = max(box[1], spose[j, i, 0] + grow)
-            box[2] = min(box[2], spose[j, i, 1] - grow)
-            box[3] = max(box[3], spose[j, i, 1] + grow)
+            # circumscribed disc plus the confidence rectangle: cheap and enough for a broad phase
+            grow = ext
+            if confident:
+                grow += math.hypot(srect[j, i, 0], srect[j, i, 1])
+            x0 = min(x0, spose[j, i, 0] - grow)
+            x1 = max(x1, spose[j, i, 0] + grow)
+            y0 = min(y0, spose[j, i, 1] - grow)
+            y1 = max(y1, spose[j, i, 1] + grow)
+        saabb[j, k, 0] = x0
+        saabb[j, k, 1] = x1
+        saabb[j, k, 2] = y0
+        saabb[j, k, 3] = y1
 
 
 @njit(cache=True, nogil=True)
