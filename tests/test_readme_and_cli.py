@@ -60,7 +60,7 @@ def test_fit_study_end_to_end(tmp_path: Path, SAMPLE_DIR: Path) -> None:
                   "--max-tracks", "120", "--workers", "1")
     assert out.returncode == 0, out.stderr
     summary = json.loads((tmp_path / "fit_study.json").read_text())
-    vehicle = summary["results"]["vehicle"]
+    vehicle = summary["results"]["NGSIM vehicle"]
     assert set(vehicle) == {"4.0", "8.0"}
     for horizon in vehicle.values():
         assert horizon["windows"] > 0
@@ -69,5 +69,5 @@ def test_fit_study_end_to_end(tmp_path: Path, SAMPLE_DIR: Path) -> None:
             # the refined fit is never worse than the linear start, the centroid error is a floor
             assert rows["refined"]["below"]["1.3"] >= rows["linear"]["below"]["1.3"] - 1e-12
             assert rows["centroid"]["median_m"] <= rows["refined"]["median_m"] + 1e-12
-    assert (tmp_path / "cdf_vehicle.png").stat().st_size > 10_000
-    assert "| vehicle | 8 s |" in (tmp_path / "fit_study.md").read_text()
+    assert (tmp_path / "cdf_NGSIM_vehicle.png").stat().st_size > 10_000
+    assert "| NGSIM vehicle | 8 s |" in (tmp_path / "fit_study.md").read_text()

@@ -38,6 +38,8 @@ PAPER_MD_NGSIM_LINEAR: dict[str, dict[str, float]] = {
     "4.0": {"P2": 0.990, "P3": 0.996, "P4": 0.998},
 }
 THRESHOLD_M = 1.3
+NGSIM_LOCATIONS = ("US101", "Lankershim", "Peachtree")
+REFERENCE_GROUP = "NGSIM vehicle"
 REPORT_THRESHOLDS_M = (0.1, 0.25, 0.5, 1.0, 1.3, 2.0)
 ROWS = ("refined", "linear", "centroid")
 #: A window "stops and goes" when its speed falls below the first and exceeds the second value (m/s).
@@ -99,8 +101,19 @@ def window_features(times: NDArrayFloat, poses: NDArrayFloat) -> dict[str, float
     }
 
 
+def group_of(scene_id: str, agent_type: str) -> str:
+    """The study's group: data set and agent type, e.g. ``"NGSIM vehicle"``, ``"SinD pedestrian"``.
+
+    Data sets differ in sampling (NGSIM 10 Hz; the SinD CommonRoad files 0.5 s) and noise, so they are
+    reported apart; the paper's and our earlier reference figures are for NGSIM vehicles.
+    """
+    location = scene_id.split("/", 1)[0]
+    dataset = "SinD" if location.startswith("SinD") else ("NGSIM" if location in NGSIM_LOCATIONS else location)
+    return f"{dataset} {agent_type}"
+
+
 def collect_windows(tracks: Sequence[Any], horizons: Sequence[float]) -> dict[tuple[str, float], WindowSet]:
-    """Group one window per track by (agent_type, horizon). ``tracks``: objects with ``t``, ``poses``,
+    """Group one window per track by (data set and agent type, horizon). ``tracks``: objects with ``t``, ``poses``,
     ``length``, ``width``, ``agent_type``, ``scene_id``, ``track_id`` (:class:`polycheck.tracks.Track`)."""
     sets: dict[tuple[str, float], WindowSet] = {}
     for track in tracks:
@@ -108,7 +121,7 @@ def collect_windows(tracks: Sequence[Any], horizons: Sequence[float]) -> dict[tu
             window = window_of(np.asarray(track.t), np.asarray(track.poses), horizon)
             if window is None:
                 continue
-            key = (str(track.agent_type), float(horizon))
+            key = (group_of(str(track.scene_id), str(track.agent_type)), float(horizon))
             ws = sets.setdefault(key, WindowSet(agent_type=key[0], horizon=key[1]))
             ws.keys.append((str(track.scene_id), str(track.track_id)))
             ws.times.append(window[0])
@@ -212,7 +225,7 @@ def summarise(ws: WindowSet) -> dict[str, Any]:
 def markdown_table(summary: dict[str, Any]) -> str:
     """The README table: fraction below 1.3 m per type, horizon, degree and row, paper beside it."""
     lines = [
-        "| agent type | horizon | windows | degree | refined < 1.3 m | linear < 1.3 m | centroid < 1.3 m "
+        "| data, agent type | horizon | windows | degree | refined < 1.3 m | linear < 1.3 m | centroid < 1.3 m "
         "| paper |",
         "|---|---|---|---|---|---|---|---|",
     ]
@@ -221,7 +234,7 @@ def markdown_table(summary: dict[str, Any]) -> str:
             for degree in (k for k in entry if k.startswith("P")):
                 cells = [f"{100 * entry[degree][row]['below']['1.3']:.1f} %" for row in ROWS]
                 paper = ""
-                if agent_type == "vehicle" and horizon == "8.0" and degree in PAPER_BELOW_1_3M_8S_VEHICLES:
+                if agent_type == REFERENCE_GROUP and horizon == "8.0" and degree in PAPER_BELOW_1_3M_8S_VEHICLES:
                     paper = f"{100 * PAPER_BELOW_1_3M_8S_VEHICLES[degree]:.1f} %"
                 lines.append(
                     f"| {agent_type} | {float(horizon):g} s | {entry['windows']} | {degree} | "
@@ -258,7 +271,7 @@ def plot_cdfs(sets: dict[tuple[str, float], WindowSet], out_dir: Path) -> list[P
                         label=f"{degree} {row}" if row != "centroid" or i == 0 else None,
                     )
             ax.axvline(THRESHOLD_M, color="grey", lw=0.8)
-            if agent_type == "vehicle" and horizon == 8.0:
+            if agent_type == REFERENCE_GROUP and horizon == 8.0:
                 for degree, paper in PAPER_BELOW_1_3M_8S_VEHICLES.items():
                     ax.plot(
                         [THRESHOLD_M],
@@ -276,7 +289,7 @@ def plot_cdfs(sets: dict[tuple[str, float], WindowSet], out_dir: Path) -> list[P
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, loc="lower right")
         fig.tight_layout()
-        path = out_dir / f"cdf_{agent_type}.png"
+        path = out_dir / f"cdf_{agent_type.replace(' ', '_')}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
@@ -320,7 +333,7 @@ def plot_worst(ws: WindowSet, out_dir: Path, degree: int = 2) -> Path:
     ax2.legend(fontsize=8, loc="upper left")
     ax2.set_title(f"max corner error {errors[i]:.2f} m")
     fig.tight_layout()
-    path = out_dir / f"worst_{ws.agent_type}_{ws.horizon:g}s_P{degree}.png"
+    path = out_dir / f"worst_{ws.agent_type.replace(' ', '_')}_{ws.horizon:g}s_P{degree}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
