@@ -498,12 +498,12 @@ def _run(
                 n_slots = n_all * n_modes
                 epose = np.zeros((n_plans, n_t, 4))
                 eok = np.zeros((n_plans, n_t), dtype=np.bool_)
-                eaabb = np.zeros((n_plans, n_chunks, 4))
+                chunk_eaabb = np.zeros((n_plans, n_chunks, 4))
                 spose = np.zeros((n_slots, n_t, 4))
                 sok = np.zeros((n_slots, n_t), dtype=np.bool_)
                 sdefined = np.ones((n_slots, n_t), dtype=np.bool_)
-                srect = np.zeros((n_slots, n_t, 2))
-                saabb = np.zeros((n_slots, n_chunks, 4))
+                chunk_srect = np.zeros((n_slots, n_t, 2))
+                chunk_saabb = np.zeros((n_slots, n_chunks, 4))
                 kernel_d = discrete.discrete_parallel if parallel else discrete.discrete_serial
                 t0 = _time.perf_counter()
                 kernel_d(
@@ -519,12 +519,12 @@ def _run(
                     cap,
                     epose,
                     eok,
-                    eaabb,
+                    chunk_eaabb,
                     spose,
                     sok,
                     sdefined,
-                    srect,
-                    saabb,
+                    chunk_srect,
+                    chunk_saabb,
                     first,
                     first_actor,
                     first_mode,

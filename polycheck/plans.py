@@ -100,6 +100,13 @@ class EgoPlans:
             ends = _per_plan("end_time", end_time, n_plans)
             valid = np.isfinite(t) & (t <= ends[:, None] + 1e-9)
             count = np.where(valid.all(axis=1), n_points, np.argmin(valid, axis=1)).astype(np.int64)
+            # an end between two waypoints keeps the segment it cuts (the next waypoint must be finite)
+            rows = np.arange(n_plans)
+            nxt = np.minimum(count, n_points - 1)
+            cut = (count < n_points) & (count > 0)
+            cut &= np.isfinite(t[rows, nxt]) & np.isfinite(pose_arr[rows, nxt]).all(axis=1)
+            cut &= ends > t[rows, np.maximum(count - 1, 0)] + 1e-9
+            count = np.where(cut, count + 1, count)
         ext, offset = cls._common(extent, ref_offset, n_plans)
         if (count == 0).any():
             p = int(np.flatnonzero(count == 0)[0])

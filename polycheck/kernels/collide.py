@@ -334,14 +334,17 @@ def interval_gap(scene, p: int, j: int, a: float, b: float, margin: float, buf) 
 
 @njit(cache=True, nogil=True)
 def _subdivide(
-    scene, p: int, j: int, a: float, b: float, margin: float, tol: float, tol_min: float, buf
+    scene, p: int, j: int, a: float, b: float, margin: float, tol: float, tol_min: float, speed: float, buf
 ) -> tuple[float, int]:  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Earliest contact in [a, b] by bisection on swept bounds: ``(time or inf, degenerate intervals)``.
+    """Earliest contact in [a, b] by bisection: ``(time or inf, degenerate intervals)``.
 
-    Intervals whose bounds separate are free. A leaf no longer than ``tol`` is tested exactly at its start,
-    middle and end; contact there reports the leaf start (everything before it is certified free, and a
-    contact lies within ``tol`` after it). A leaf without such contact is split further, down to
-    ``tol_min``, and reported as a near miss if its bounds still touch.
+    An interval is free when the regions the two shapes sweep over it are separated, or when the exact
+    clearance c at its middle exceeds ``speed * width / 2`` (``speed`` bounds how fast the clearance can
+    shrink; this settles rounded shapes near corners, which the swept boxes' axes cannot separate). A leaf
+    no longer than ``tol`` is tested exactly at its start, middle and end; contact there reports the leaf
+    start (everything before it is certified free, and a contact lies within ``tol`` after it). A leaf
+    without such contact is split further, down to ``tol_min``, and reported as a near miss: its clearance
+    is then below ``speed * tol_min / 2``.
     """
     lo_stack, hi_stack = buf[8], buf[9]
     top = 0
@@ -358,6 +361,10 @@ def _subdivide(
         if gap > 0.0:
             continue
         width = hi - lo
+        if speed < INF:
+            value, contact, _ = clearance_at(scene, p, j, 0.5 * (lo + hi), margin, True, buf)
+            if value - speed * 0.5 * width > 0.0:
+                continue
         if width <= tol:
             for k in range(3):
                 t = lo if k == 0 else (0.5 * (lo + hi) if k == 1 else hi)
@@ -432,7 +439,8 @@ def _advance(
         d = polygon_distance(poly_e, 4, poly_s, n) - arho[act] - 2.0 * margin
         if d <= 0.0:
             return 0.0, True, True
-        return d / (relative_speed_bound(be, bs) + spin), False, True
+        speed = relative_speed_bound(be, bs) + spin
+        return (d / speed if speed > 0.0 else INF), False, True
     step = INF
     for q in range(pstart[act], pstart[act + 1]):
         n = vstart[q + 1] - vstart[q]
@@ -447,7 +455,8 @@ def _advance(
             if d <= threshold:
                 return 0.0, True, False
             # apart, but the axis gap is no use: advance isotropically on the true distance
-            step = min(step, (d - threshold) / (relative_speed_bound(be, bs) + spin))
+            speed = relative_speed_bound(be, bs) + spin
+            step = min(step, (d - threshold) / speed if speed > 0.0 else INF)
             continue
         closing = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
             (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
@@ -674,7 +683,12 @@ def _first_contact(
         t += step
         if t > b:
             return INF, degenerate
-    hit, degen_sub = _subdivide(scene, p, j, t, b, margin, tol, tol_min, buf)
+    speed = INF
+    if be[7] < 0.5 and bs[7] < 0.5:  # the isotropic bound on how fast the clearance can shrink
+        speed = relative_speed_bound(be, bs) + be[12] * scene[5][p] + bs[12] * scene[30][scene[12][j]] + rate
+        if not speed < INF:
+            speed = INF
+    hit, degen_sub = _subdivide(scene, p, j, t, b, margin, tol, tol_min, speed, buf)
     return hit, degenerate + degen_sub
 
 

@@ -108,13 +108,17 @@ def group_of(scene_id: str, agent_type: str) -> str:
     reported apart; the paper's and our earlier reference figures are for NGSIM vehicles.
     """
     location = scene_id.split("/", 1)[0]
-    dataset = "SinD" if location.startswith("SinD") else ("NGSIM" if location in NGSIM_LOCATIONS else location)
+    dataset = (
+        "SinD" if location.startswith("SinD") else ("NGSIM" if location in NGSIM_LOCATIONS else location)
+    )
     return f"{dataset} {agent_type}"
 
 
 def collect_windows(tracks: Sequence[Any], horizons: Sequence[float]) -> dict[tuple[str, float], WindowSet]:
-    """Group one window per track by (data set and agent type, horizon). ``tracks``: objects with ``t``, ``poses``,
-    ``length``, ``width``, ``agent_type``, ``scene_id``, ``track_id`` (:class:`polycheck.tracks.Track`)."""
+    """Group one window per track by (data set and agent type, horizon).
+
+    ``tracks``: objects with ``t``, ``poses``, ``length``, ``width``, ``agent_type``, ``scene_id``,
+    ``track_id`` (:class:`polycheck.tracks.Track`)."""
     sets: dict[tuple[str, float], WindowSet] = {}
     for track in tracks:
         for horizon in horizons:
@@ -225,8 +229,8 @@ def summarise(ws: WindowSet) -> dict[str, Any]:
 def markdown_table(summary: dict[str, Any]) -> str:
     """The README table: fraction below 1.3 m per type, horizon, degree and row, paper beside it."""
     lines = [
-        "| data, agent type | horizon | windows | degree | refined < 1.3 m | linear < 1.3 m | centroid < 1.3 m "
-        "| paper |",
+        "| data, agent type | horizon | windows | degree | refined < 1.3 m | linear < 1.3 m "
+        "| centroid < 1.3 m | paper |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for agent_type, by_horizon in summary["results"].items():
@@ -234,7 +238,11 @@ def markdown_table(summary: dict[str, Any]) -> str:
             for degree in (k for k in entry if k.startswith("P")):
                 cells = [f"{100 * entry[degree][row]['below']['1.3']:.1f} %" for row in ROWS]
                 paper = ""
-                if agent_type == REFERENCE_GROUP and horizon == "8.0" and degree in PAPER_BELOW_1_3M_8S_VEHICLES:
+                if (
+                    agent_type == REFERENCE_GROUP
+                    and horizon == "8.0"
+                    and degree in PAPER_BELOW_1_3M_8S_VEHICLES
+                ):
                     paper = f"{100 * PAPER_BELOW_1_3M_8S_VEHICLES[degree]:.1f} %"
                 lines.append(
                     f"| {agent_type} | {float(horizon):g} s | {entry['windows']} | {degree} | "
