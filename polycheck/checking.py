@@ -330,6 +330,23 @@ def check(
     return result
 
 
+def _interleave_groups(
+    groups: NDArrayInt, order: NDArrayInt, n_threads: int
+) -> tuple[NDArrayInt, NDArrayInt]:
+    """Reorder the plan groups so that numba's static ``prange`` blocks get comparable work.
+
+    Groups are spatially sorted, so neighbouring groups cost alike (those near the traffic much more);
+    ``prange`` hands each thread one contiguous block. Thread r gets groups r, r + T, r + 2T, ...
+    """
+    n_groups = groups.shape[0] - 1
+    sequence = [g for r in range(n_threads) for g in range(r, n_groups, n_threads)]
+    sizes = np.diff(groups)[sequence]
+    new_groups = np.zeros(n_groups + 1, dtype=np.int64)
+    new_groups[1:] = np.cumsum(sizes)
+    new_order = np.concatenate([order[groups[g] : groups[g + 1]] for g in sequence]) if sequence else order
+    return new_groups, np.ascontiguousarray(new_order, dtype=np.int64)
+
+
 def _run(
     scene: Scene,
     plans: EgoPlans,
@@ -372,6 +389,8 @@ def _run(
         edges[-1] = horizon
         groups, order = plan_groups(plans, offset)
         parallel = n_threads > 1
+        if parallel:
+            groups, order = _interleave_groups(groups, order, n_threads)
         previous = numba.get_num_threads() if parallel else 0
         if parallel:  # the serial kernels never start numba's threading layer
             numba.set_num_threads(n_threads)

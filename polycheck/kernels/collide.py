@@ -793,23 +793,68 @@ def _cheap_plan_boxes(scene, p0: int, p1: int, edges: NDArrayFloat, margin: floa
         scene[7],
     )
     work = np.zeros((8, _width(scene)))
+    no_matrices = np.zeros((1, 1, 1, 1))
+    n_slabs = edges.shape[0] - 1
     for p in range(p0, p1):
         grow = erho[p] + margin
-        for k in range(edges.shape[0] - 1):
+        walk = emi[p, 0] == 1 and emi[p, 3] > 1
+        seg = 0
+        for k in range(n_slabs):
             a = max(edges[k], estart[p])
             b = min(edges[k + 1], eend[p])
             evalid[p, k] = a <= b
-            if a <= b:
-                path_box(emi, emf, emc, emw, p, a, b, work, eaabb[p, k])
-                eaabb[p, k, 0] -= grow
-                eaabb[p, k, 1] += grow
-                eaabb[p, k, 2] -= grow
-                eaabb[p, k, 3] += grow
+            if a > b:
+                continue
+            box = eaabb[p, k]
+            if walk:  # slabs come in time order: walk the waypoints once instead of searching per slab
+                count = emi[p, 3]
+                ta = a - emf[p, 1]
+                tb = b - emf[p, 1]
+                while seg < count - 2 and emw[p, seg + 1, 0] <= ta:
+                    seg += 1
+                f = min(1.0, max(0.0, (ta - emw[p, seg, 0]) / (emw[p, seg + 1, 0] - emw[p, seg, 0])))
+                x = emw[p, seg, 1] + f * (emw[p, seg + 1, 1] - emw[p, seg, 1])
+                y = emw[p, seg, 2] + f * (emw[p, seg + 1, 2] - emw[p, seg, 2])
+                x0 = x
+                x1 = x
+                y0 = y
+                y1 = y
+                i = seg + 1
+                while i < count - 1 and emw[p, i, 0] < tb:
+                    x0 = min(x0, emw[p, i, 1])
+                    x1 = max(x1, emw[p, i, 1])
+                    y0 = min(y0, emw[p, i, 2])
+                    y1 = max(y1, emw[p, i, 2])
+                    i += 1
+                e = i - 1  # the segment holding tb
+                f = min(1.0, max(0.0, (tb - emw[p, e, 0]) / (emw[p, e + 1, 0] - emw[p, e, 0])))
+                x = emw[p, e, 1] + f * (emw[p, e + 1, 1] - emw[p, e, 1])
+                y = emw[p, e, 2] + f * (emw[p, e + 1, 2] - emw[p, e, 2])
+                box[0] = min(x0, x) - grow
+                box[1] = max(x1, x) + grow
+                box[2] = min(y0, y) - grow
+                box[3] = max(y1, y) + grow
+            else:
+                path_box(emi, emf, emc, emw, p, a, b, work, box, no_matrices, -1)
+                box[0] -= grow
+                box[1] += grow
+                box[2] -= grow
+                box[3] += grow
 
 
 @njit(cache=True, nogil=True)
 def _cheap_slot_boxes(
-    scene, j0: int, j1: int, edges: NDArrayFloat, margin: float, saabb, srect, srate, svalid
+    scene,
+    j0: int,
+    j1: int,
+    edges: NDArrayFloat,
+    margin: float,
+    mats,
+    horizon: float,
+    saabb,
+    srect,
+    srate,
+    svalid,
 ) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Swept AABB of slots j0..j1-1 per slab (path box grown by the bounding radius, the confidence
     rectangle and ``margin``), and the confidence rectangle and its growth rate."""
@@ -832,7 +877,14 @@ def _cheap_slot_boxes(
             svalid[j, k] = a <= b and sactive[j]
             if not svalid[j, k]:
                 continue
-            path_box(smi, smf, smc, smw, j, a, b, work, saabb[j, k])
+            shared = (
+                smi[j, 0] == 0
+                and smf[j, 0] == horizon
+                and smf[j, 1] == 0.0
+                and a == edges[k]
+                and b == edges[k + 1]
+            )
+            path_box(smi, smf, smc, smw, j, a, b, work, saabb[j, k], mats, k if shared else -1)
             rect = srect[j, k]
             if confident:
                 srate[j, k] = conf_bound(scene, j, a, b, work, rect)
@@ -871,14 +923,51 @@ def _group_box(eaabb, evalid, order, g0: int, g1: int, k: int, first, pairs: boo
 
 
 @njit(cache=True, nogil=True)
+def _group_slots(eaabb, evalid, order, g0: int, g1: int, saabb, svalid, out) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Slots whose box over the whole horizon meets the group's (a cheap first filter): into ``out``."""
+    whole = np.empty(4)
+    whole[0] = INF
+    whole[1] = -INF
+    whole[2] = INF
+    whole[3] = -INF
+    for gi in range(g0, g1):
+        p = order[gi]
+        for k in range(eaabb.shape[1]):
+            if evalid[p, k]:
+                whole[0] = min(whole[0], eaabb[p, k, 0])
+                whole[1] = max(whole[1], eaabb[p, k, 1])
+                whole[2] = min(whole[2], eaabb[p, k, 2])
+                whole[3] = max(whole[3], eaabb[p, k, 3])
+    n = 0
+    for j in range(saabb.shape[0]):
+        x0 = INF
+        x1 = -INF
+        y0 = INF
+        y1 = -INF
+        for k in range(saabb.shape[1]):
+            if svalid[j, k]:
+                x0 = min(x0, saabb[j, k, 0])
+                x1 = max(x1, saabb[j, k, 1])
+                y0 = min(y0, saabb[j, k, 2])
+                y1 = max(y1, saabb[j, k, 3])
+        if x0 <= whole[1] and whole[0] <= x1 and y0 <= whole[3] and whole[2] <= y1:
+            out[n] = j
+            n += 1
+    return n
+
+
+@njit(cache=True, nogil=True)
 def _mark_group(groups, order, g: int, edges, eaabb, evalid, saabb, svalid, needed) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Mark the slot-slabs that reach group g's box: only those get full bounds."""
     gbox = np.empty(4)
     no_first = np.zeros(1)
+    near = np.empty(saabb.shape[0], dtype=np.int64)
+    n_near = _group_slots(eaabb, evalid, order, groups[g], groups[g + 1], saabb, svalid, near)
     for k in range(edges.shape[0] - 1):
         if not _group_box(eaabb, evalid, order, groups[g], groups[g + 1], k, no_first, True, 0.0, gbox):
             continue
-        for j in range(saabb.shape[0]):
+        for i in range(n_near):
+            j = near[i]
             if svalid[j, k] and _aabb_overlap(gbox, saabb[j, k]):
                 needed[j, k] = True
 
@@ -976,12 +1065,15 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
     g1 = groups[g + 1]
     best_slot = np.full(g1 - g0, -1, dtype=np.int64)
     work = buf[0]
+    near = np.empty(n_slots, dtype=np.int64)
+    n_near = _group_slots(eaabb, evalid, order, g0, g1, saabb, svalid, near)
     for k in range(n_slabs):
         # the group's box in this slab, then the slots that reach it
         if not _group_box(eaabb, evalid, order, g0, g1, k, first, pairs, edges[k], gbox):
             continue
         n_cand = 0
-        for j in range(n_slots):
+        for i in range(n_near):
+            j = near[i]
             if svalid[j, k] and _aabb_overlap(gbox, saabb[j, k]):
                 cand[n_cand] = j
                 n_cand += 1
@@ -1407,7 +1499,7 @@ def lazy_bounds_serial(
     """Cheap swept boxes of every mover, then full bounds of the slot-slabs some plan group reaches;
     returns the undefined-heading count. Plan bounds are left to the contact search."""
     _cheap_plan_boxes(scene, 0, scene[4].shape[0], edges, margin, eaabb, evalid)
-    _cheap_slot_boxes(scene, 0, scene[12].shape[0], edges, margin, saabb, srect, srate, svalid)
+    _cheap_slot_boxes(scene, 0, scene[12].shape[0], edges, margin, mats, horizon, saabb, srect, srate, svalid)
     for g in range(groups.shape[0] - 1):
         _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, needed)
     return _needed_slot_bounds(scene, 0, scene[12].shape[0], edges, mats, horizon, needed, sbound)
@@ -1517,6 +1609,8 @@ def lazy_bounds_parallel(
                 min(n_slots, (i + 1) * BOUND_CHUNK),
                 edges,
                 margin,
+                mats,
+                horizon,
                 saabb,
                 srect,
                 srate,

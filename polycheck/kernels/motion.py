@@ -418,16 +418,29 @@ def mover_bound(  # type: ignore[no-untyped-def]  # pragma: no cover
 
 
 @njit(cache=True, nogil=True)
-def path_box(mi, mf, mc, mw, j: int, a: float, b: float, work: NDArrayFloat, out: NDArrayFloat) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+def path_box(  # type: ignore[no-untyped-def]  # pragma: no cover
+    mi,
+    mf,
+    mc,
+    mw,
+    j: int,
+    a: float,
+    b: float,
+    work: NDArrayFloat,
+    out: NDArrayFloat,
+    mats: NDArrayFloat,
+    k: int,
+) -> None:
     """World AABB ``(xmin, xmax, ymin, ymax)`` of mover j's reference point over ``[a, b]``: the box of the
-    Bernstein control points of (x, y) (waypoints: of the polyline's points). Cheaper than a bound."""
+    Bernstein control points of (x, y) (waypoints: of the polyline's points). Cheaper than a bound.
+    ``mats``/``k`` as in :func:`mover_bound`."""
     if mi[j, 0] == 0:
         size = mc.shape[1] // 10
         ta = (a - mf[j, 1]) / mf[j, 0]
         tb = (b - mf[j, 1]) / mf[j, 0]
         d = mi[j, 1]
-        to_bernstein(mc, j, 0, d, ta, tb, work, 0)
-        to_bernstein(mc, j, size, d, ta, tb, work, 1)
+        _bernstein(mc, j, 0, d, ta, tb, work, 0, mats, k)
+        _bernstein(mc, j, size, d, ta, tb, work, 1, mats, k)
         out[0] = math.inf
         out[1] = -math.inf
         out[2] = math.inf
