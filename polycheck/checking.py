@@ -22,6 +22,8 @@ from polycheck.static import StaticObstacles
 
 #: Default length of the broad phase's time slabs (s).
 SLAB_SECONDS = 0.5
+#: Below this many (plan, actor slot) pairs the kernels run serially whatever ``threads`` says.
+PARALLEL_MIN_PAIRS = 20_000
 #: Instants whose collision probability is provably below this count as 0.
 PROBABILITY_FLOOR = 1e-6
 
@@ -222,7 +224,8 @@ def check(
         tol: continuous-mode time tolerance (s).
         clearance_cap: metres.
         dt: probability grid step (s).
-        threads: numba threads (None = numba's default).
+        threads: at most this many numba threads (None = numba's default, the cores); problems with fewer
+            than ``PARALLEL_MIN_PAIRS`` (plan, actor slot) pairs run serially.
         backend: "numba" (default) or "fcl" (python-fcl reference: discrete at ``times``, continuous by
             conservative advancement).
 
@@ -388,7 +391,9 @@ def _run(
         edges = np.minimum(np.arange(n_slabs + 1) * SLAB_SECONDS, horizon)
         edges[-1] = horizon
         groups, order = plan_groups(plans, offset)
-        parallel = n_threads > 1
+        # threads are a maximum: below PARALLEL_MIN_PAIRS (plan, slot) pairs the parallel regions'
+        # fork/join (~0.05-0.1 ms each on these machines) costs more than it saves
+        parallel = n_threads > 1 and n_plans * n_all * n_modes >= PARALLEL_MIN_PAIRS
         if parallel:
             groups, order = _interleave_groups(groups, order, n_threads)
         previous = numba.get_num_threads() if parallel else 0
