@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,7 @@ from polycheck.predictions import Actor, PolyMode, Predictions
 from polycheck.predictions import WaypointMode as LibraryWaypointMode
 from polycheck.shapes import Box, Circle, Compound, Polygon, Shape, extent_of
 from polycheck.static import StaticObstacles
+from polycheck.trajectory import PolyTrajectory
 
 from . import schema
 from .settings import WORK_STEP_S
@@ -143,7 +145,7 @@ def grow_shape(shape: Shape, metres: float) -> Shape:
 # -- predictions -------------------------------------------------------------------------------------------
 def fit_mode(
     mode: schema.WaypointMode, degree: int, horizon: float, extent: np.ndarray, loc: Loc, crop: bool = False
-) -> tuple[Any, float]:
+) -> tuple[PolyTrajectory, float]:
     """Fit one waypoint mode: ``(PolyTrajectory, max corner error in m)`` over ``[0, horizon]`` s.
 
     With ``crop``, waypoints after the horizon are left out (else they are an error).
@@ -181,7 +183,7 @@ def fit_mode(
         )
     except (ValueError, TypeError) as exc:
         raise InputError(loc, str(exc)) from exc
-    assert not isinstance(traj, tuple)
+    assert isinstance(traj, PolyTrajectory)
     error = float(max_corner_error(traj, times, poses, extent))
     return traj, error
 
@@ -270,12 +272,24 @@ def predictions(request: schema.CheckRequest, warnings: list[str], max_fit_work:
 
 
 # -- plans -------------------------------------------------------------------------------------------------
-def _grid_key(plan: schema.WaypointPlan | schema.PolynomialPlan) -> tuple[Any, ...]:
-    if isinstance(plan, schema.PolynomialPlan):
+def _grid_key(plan: schema.Plan) -> tuple[Any, ...]:
+    if plan.mean is not None:
         return ("polynomial", len(plan.mean[0]))
     if plan.times is not None:
         return ("times", tuple(plan.times))
+    assert plan.poses is not None
     return ("step", plan.time_step, len(plan.poses))
+
+
+def _stack_poses(run: Sequence[schema.Plan]) -> np.ndarray:
+    """(P, K, 3) float64 poses of a run of waypoint plans that share K.
+
+    ``np.fromiter`` over the flattened floats: about twice as fast as ``np.array`` on the nested lists,
+    which has to discover the nesting first.
+    """
+    n_poses = len(run[0].poses or ())
+    flat = chain.from_iterable(chain.from_iterable(plan.poses or () for plan in run))
+    return np.fromiter(flat, dtype=np.float64, count=len(run) * n_poses * 3).reshape(len(run), n_poses, 3)
 
 
 def plans(request: schema.CheckRequest) -> EgoPlans:
@@ -296,23 +310,20 @@ def plans(request: schema.CheckRequest) -> EgoPlans:
             stop += 1
         run = items[start:stop]
         try:
-            first = run[0]
-            if isinstance(first, schema.PolynomialPlan):
-                polys = [p for p in run if isinstance(p, schema.PolynomialPlan)]
+            if run[0].is_polynomial:
                 batches.append(
                     EgoPlans.from_polynomials(
-                        np.array([p.mean for p in polys], dtype=np.float64),
-                        np.array([p.horizon for p in polys], dtype=np.float64),
+                        np.array([p.mean for p in run], dtype=np.float64),
+                        np.array([p.horizon for p in run], dtype=np.float64),
                         extent,
                         ego.ref_offset,
                     )
                 )
             else:
-                wps = [p for p in run if isinstance(p, schema.WaypointPlan)]
                 batches.append(
                     EgoPlans.from_waypoints(
-                        np.asarray(first.time_values(), dtype=np.float64),
-                        np.array([p.poses for p in wps], dtype=np.float64),
+                        np.asarray(run[0].time_values(), dtype=np.float64),
+                        _stack_poses(run),
                         extent,
                         ego.ref_offset,
                     )

@@ -286,38 +286,72 @@ class Ego(Strict):
     ref_offset: Offset = 0.0
 
 
-class WaypointPlan(_Timed):
-    """A plan as waypoints of the reference point, linear between waypoints.
+class Plan(Strict):
+    """One candidate plan of the ego's reference point: waypoints or a polynomial.
 
-    Waypoint k is at ``k * time_step`` or ``times[k]`` (s after ``plan_start_time``).
+    - Waypoints: ``poses`` [x, y, yaw] with ``time_step`` (waypoint k at ``k * time_step``) or ``times``
+      (s after ``plan_start_time``), linear between waypoints.
+    - Polynomial: ``mean``, 4 rows [c_x, c_y, s, c] over tau = t / horizon, with the plan's own ``horizon``
+      (s, t after ``plan_start_time``).
+
+    One model rather than a tagged union: a union needs a callable discriminator (the wire format has no
+    tag), which makes pydantic build the whole plan as Python objects before validating it a second time;
+    on 200 plans of 80 waypoints that doubled the parse time.
     """
 
     id: Identifier
+    poses: Annotated[list[Pose], Field(min_length=1, max_length=MAX_POINTS)] | None = None
+    time_step: TimeStep | None = None
+    times: Annotated[list[RelativeTime], Field(min_length=1, max_length=MAX_POINTS)] | None = None
+    mean: Annotated[list[CoefficientRow], Field(min_length=4, max_length=4)] | None = None
+    horizon: Horizon | None = None
 
-
-class PolynomialPlan(Strict):
-    """A polynomial plan of the reference point.
-
-    4 rows [c_x, c_y, s, c] over tau = t / horizon (the plan's own ``horizon`` in s, t after
-    ``plan_start_time``).
-    """
-
-    id: Identifier
-    mean: Annotated[list[CoefficientRow], Field(min_length=4, max_length=4)]
-    horizon: Horizon
+    @field_validator("times")
+    @classmethod
+    def _check_times(cls, times: list[float] | None, info: ValidationInfo) -> list[float] | None:
+        _times_match_poses(times, info)
+        _increasing(times)
+        return times
 
     @field_validator("mean")
     @classmethod
-    def _mean_rows(cls, mean: list[list[float]]) -> list[list[float]]:
+    def _mean_rows(cls, mean: list[list[float]] | None) -> list[list[float]] | None:
         _equal_rows(mean, "mean")
         return mean
 
+    @model_validator(mode="after")
+    def _one_kind(self) -> Plan:
+        if self.mean is not None:
+            extra = [name for name in ("poses", "time_step", "times") if getattr(self, name) is not None]
+            if extra:
+                raise ValueError(
+                    f"a polynomial plan (mean) takes no {', '.join(extra)}: give either mean and horizon "
+                    "or poses with time_step or times"
+                )
+            if self.horizon is None:
+                raise ValueError("a polynomial plan (mean) needs its horizon (s)")
+            return self
+        if self.poses is None:
+            raise ValueError("give either poses (with time_step or times) or mean (with horizon)")
+        if self.horizon is not None:
+            raise ValueError(
+                "horizon belongs to polynomial plans (mean); a waypoint plan ends at its last pose"
+            )
+        if (self.time_step is None) == (self.times is None):
+            raise ValueError("give exactly one of time_step (s) and times (s)")
+        return self
 
-Plan = Annotated[
-    Annotated[PolynomialPlan, Tag("polynomial")] | Annotated[WaypointPlan, Tag("waypoints")],
-    Discriminator(_mode_kind),
-]
-"""A plan: polynomial when it has ``mean``, waypoints otherwise."""
+    @property
+    def is_polynomial(self) -> bool:
+        """True for a polynomial plan (``mean``), False for waypoints."""
+        return self.mean is not None
+
+    def time_values(self) -> list[float]:
+        """Return the K waypoint times in seconds (``k * time_step`` or ``times``) of a waypoint plan."""
+        if self.times is not None:
+            return list(self.times)
+        assert self.time_step is not None and self.poses is not None
+        return [k * self.time_step for k in range(len(self.poses))]
 
 
 class StaticObstacle(Strict):
@@ -509,4 +543,4 @@ UNION_TAGS: Final = frozenset({"polynomial", "waypoints", "box", "circle", "poly
 #: Fields that hold a tagged union (the tag follows the field name in ``loc``).
 UNION_FIELDS: Final = frozenset({"shape"})
 #: Fields whose items are tagged unions (the tag follows the item index in ``loc``).
-UNION_LISTS: Final = frozenset({"modes", "plans", "parts"})
+UNION_LISTS: Final = frozenset({"modes", "parts"})

@@ -20,8 +20,12 @@ def smooth_trajectory(rng: np.random.Generator, degree: int, horizon: float, bat
 
 
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2**31), degree=st.integers(0, 8), extra=st.integers(0, 3),
-       horizon=st.sampled_from([4.0, 8.0, 2.5]))
+@given(
+    seed=st.integers(0, 2**31),
+    degree=st.integers(0, 8),
+    extra=st.integers(0, 3),
+    horizon=st.sampled_from([4.0, 8.0, 2.5]),
+)
 def test_polynomial_data_is_reproduced(seed: int, degree: int, extra: int, horizon: float) -> None:
     rng = np.random.default_rng(seed)
     truth = smooth_trajectory(rng, degree, horizon)
@@ -61,7 +65,8 @@ def test_objective_splits_and_refinement_never_worse(seed: int, degree: int, noi
     direct = corner_objective(traj, times, poses, extent, weights)
     assert info.objective(extent) == pytest.approx(direct, rel=1e-9)
     assert corner_objective(info.linear, times, poses, extent, weights) == pytest.approx(
-        info.objective(extent, refined=False), rel=1e-9)
+        info.objective(extent, refined=False), rel=1e-9
+    )
     assert info.heading_refined <= info.heading_linear
     # the centroid part is the exact weighted least-squares optimum: no perturbation of it helps
     for _ in range(5):
@@ -69,8 +74,9 @@ def test_objective_splits_and_refinement_never_worse(seed: int, degree: int, noi
         mean[:2] += rng.normal(scale=1e-3, size=mean[:2].shape)
         assert corner_objective(PolyTrajectory(mean, 8.0), times, poses, extent, weights) >= direct
     # the box size does not change the minimiser
-    np.testing.assert_allclose(fit(times, poses, degree, extent=[1.0, 1.0], weights=weights).mean,
-                               traj.mean, atol=1e-12)
+    np.testing.assert_allclose(
+        fit(times, poses, degree, extent=[1.0, 1.0], weights=weights).mean, traj.mean, atol=1e-12
+    )
 
 
 def test_refined_heading_is_a_local_minimum() -> None:
@@ -134,7 +140,12 @@ def test_horizon_and_times_not_starting_at_zero() -> None:
 @pytest.mark.parametrize(
     ("args", "kwargs", "error", "match"),
     [
-        (([0, 1, 1, 2], np.zeros((4, 3)), 1), {}, ValueError, r"times\[2\] = 1.0 s: expected strictly increasing"),
+        (
+            ([0, 1, 1, 2], np.zeros((4, 3)), 1),
+            {},
+            ValueError,
+            r"times\[2\] = 1.0 s: expected strictly increasing",
+        ),
         (([-1, 0, 1], np.zeros((3, 3)), 1), {}, ValueError, r"times\[0\] = -1.0 s"),
         (([0, 1, 2], np.zeros((3, 2)), 1), {}, ValueError, r"poses: expected shape \(\.\.\., 3, 3\)"),
         (([0, 1, 2], np.zeros((4, 3)), 1), {}, ValueError, r"poses: expected shape"),
@@ -149,7 +160,12 @@ def test_horizon_and_times_not_starting_at_zero() -> None:
         (([0, 1, 2], np.zeros((3, 3)), 1), {"extent": [4, 0]}, ValueError, r"extent\[1\] = 0.0"),
         (([0, 1, 2], np.zeros((3, 3)), 1), {"scales": np.zeros((3, 2))}, ValueError, r"scales\[0, 0\] = 0.0"),
         (([0, 1, 2], np.zeros((3, 3)), 1), {"scales": np.ones((3, 3))}, ValueError, "C in \\(2, 4\\)"),
-        (([0, 1, 2], np.zeros((3, 3)), 1), {"horizon": 1.5}, ValueError, r"times\[-1\] = 2.0 s: expected <= horizon"),
+        (
+            ([0, 1, 2], np.zeros((3, 3)), 1),
+            {"horizon": 1.5},
+            ValueError,
+            r"times\[-1\] = 2.0 s: expected <= horizon",
+        ),
         (([0.0], np.zeros((1, 3)), 0), {}, ValueError, "horizon= explicitly"),
     ],
 )

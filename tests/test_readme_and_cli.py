@@ -29,15 +29,22 @@ def test_readme_python_examples_run() -> None:
 def test_readme_quick_start_has_two_commands() -> None:
     text = README.read_text()
     quick = text.split("## Quick start", 1)[1].split("\n## ", 1)[0]
-    commands = [line for block in re.findall(r"```bash\n(.*?)```", quick, flags=re.S)
-                for line in block.splitlines() if line.strip() and not line.startswith("#")]
+    commands = [
+        line
+        for block in re.findall(r"```bash\n(.*?)```", quick, flags=re.S)
+        for line in block.splitlines()
+        if line.strip() and not line.startswith("#")
+    ]
     assert len(commands) == 2
     ci = (REPO_ROOT / ".ci" / "run").read_text()
     assert commands[1] in ci  # CI runs exactly the README's test command
 
 
 def test_import_is_light() -> None:
-    code = "import sys, polycheck; print(sorted(m for m in ('torch', 'fastapi', 'matplotlib') if m in sys.modules))"
+    code = (
+        "import sys, polycheck; "
+        "print(sorted(m for m in ('torch', 'fastapi', 'matplotlib') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -56,8 +63,17 @@ def test_cli_lists_commands_without_importing_them() -> None:
 
 @pytest.mark.slow
 def test_fit_study_end_to_end(tmp_path: Path, SAMPLE_DIR: Path) -> None:
-    out = run_cli("fit-study", "--data", str(SAMPLE_DIR / "ngsim_tracks.csv.gz"), "--out", str(tmp_path),
-                  "--max-tracks", "120", "--workers", "1")
+    out = run_cli(
+        "fit-study",
+        "--data",
+        str(SAMPLE_DIR / "ngsim_tracks.csv.gz"),
+        "--out",
+        str(tmp_path),
+        "--max-tracks",
+        "120",
+        "--workers",
+        "1",
+    )
     assert out.returncode == 0, out.stderr
     summary = json.loads((tmp_path / "fit_study.json").read_text())
     vehicle = summary["results"]["NGSIM vehicle"]

@@ -15,7 +15,9 @@ from polycheck.trajectory import PolyTrajectory
 finite = st.floats(-50, 50, allow_nan=False, allow_infinity=False)
 
 
-def random_trajectory(rng: np.random.Generator, batch=(), degree=3, horizon=8.0, scales=False) -> PolyTrajectory:
+def random_trajectory(
+    rng: np.random.Generator, batch=(), degree=3, horizon=8.0, scales=False
+) -> PolyTrajectory:
     mean = rng.normal(size=(*batch, 4, degree + 1))
     mean[..., :2, :] *= 20.0
     mean[..., 3, 0] += 3.0  # keep (s, c) away from the origin
@@ -139,8 +141,19 @@ def test_batching_and_broadcasting() -> None:
     traj = random_trajectory(rng, (3, 2), 4, scales=True)
     t = np.linspace(0, 8, 9)
     extent = rng.uniform(1, 5, size=(3, 2, 2))
-    for name in ("pose", "velocity", "acceleration", "jerk", "speed", "heading_rate", "curvature",
-                 "longitudinal_acceleration", "lateral_acceleration", "lateral_speed", "scale"):
+    for name in (
+        "pose",
+        "velocity",
+        "acceleration",
+        "jerk",
+        "speed",
+        "heading_rate",
+        "curvature",
+        "longitudinal_acceleration",
+        "lateral_acceleration",
+        "lateral_speed",
+        "scale",
+    ):
         full = getattr(traj, name)(t)
         for i in range(3):
             for j in range(2):
@@ -163,8 +176,9 @@ def test_padded_is_exact() -> None:
 # -- numba Horner path ----------------------------------------------------------------------------------
 @settings(max_examples=60, deadline=None)
 @given(
-    coeffs=hnp.arrays(np.float64, st.tuples(st.integers(1, 3), st.just(4), st.integers(1, 9)),
-                      elements=st.floats(-1e6, 1e6)),
+    coeffs=hnp.arrays(
+        np.float64, st.tuples(st.integers(1, 3), st.just(4), st.integers(1, 9)), elements=st.floats(-1e6, 1e6)
+    ),
     tau=hnp.arrays(np.float64, st.integers(1, 6), elements=st.floats(0, 1)),
     derivative=st.integers(0, 3),
 )
@@ -196,8 +210,11 @@ def test_bernstein_hull_contains_the_curve(seed: int, degree: int, a: float, b: 
     # endpoints interpolate
     np.testing.assert_allclose(control[..., 0], traj.values([t0])[:, 0], atol=tol)
     np.testing.assert_allclose(control[..., -1], traj.values([t1])[:, 0], atol=tol)
-    np.testing.assert_allclose(basis.bernstein_to_power(basis.power_to_bernstein(traj.mean)), traj.mean,
-                               atol=1e-9 * (np.abs(traj.mean).max() + 1))
+    np.testing.assert_allclose(
+        basis.bernstein_to_power(basis.power_to_bernstein(traj.mean)),
+        traj.mean,
+        atol=1e-9 * (np.abs(traj.mean).max() + 1),
+    )
 
 
 # -- frames ---------------------------------------------------------------------------------------------
@@ -227,7 +244,7 @@ def test_transformed_per_batch_element() -> None:
     moved = traj.transformed([1.0, 2.0], 0.0, [0.0, np.pi])
     np.testing.assert_allclose(moved[0].pose([1.0])[..., 0], traj[0].pose([1.0])[..., 0] + 1)
     np.testing.assert_allclose(moved[1].pose([1.0])[..., 0], -traj[1].pose([1.0])[..., 0] + 2)
-    np.testing.assert_allclose(moved.scale_frame, traj.scale_frame + [0, np.pi])
+    np.testing.assert_allclose(moved.scale_frame, traj.scale_frame + np.array([0, np.pi]))
 
 
 # -- bad input ------------------------------------------------------------------------------------------

@@ -41,6 +41,8 @@ def test_readyz_names_failing_checks() -> None:
 def test_readyz_is_503_until_kernels_are_compiled() -> None:
     app = create_app(make_settings())
     with TestClient(app) as c:
+        # Let the start-up warm-up finish first, or its thread sets the event again under our feet.
+        assert app.state.warmup.done.wait(timeout=120), "the kernel warm-up did not finish"
         app.state.warmup.done.clear()  # as if the warm-up were still compiling
         assert c.get("/readyz").json()["failing"] == ["kernels_compiled"]
         app.state.warmup.done.set()
@@ -312,7 +314,16 @@ def test_negotiation_rules() -> None:
 def test_clean_loc_drops_union_tags() -> None:
     from polycheck_server.errors import clean_loc
 
-    assert clean_loc(("body", "plans", 0, "waypoints", "poses", 3, 1)) == ["body", "plans", 0, "poses", 3, 1]
+    assert clean_loc(("body", "actors", 2, "modes", 0, "waypoints", "poses", 3, 1)) == [
+        "body",
+        "actors",
+        2,
+        "modes",
+        0,
+        "poses",
+        3,
+        1,
+    ]
     assert clean_loc(("body", "actors", 0, "shape", "box", "length")) == [
         "body",
         "actors",
