@@ -194,7 +194,12 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="5 s per load point, 15 s soak")
     parser.add_argument("--duration", type=float, default=15.0, help="seconds per load point")
     parser.add_argument("--soak", type=float, default=60.0, help="seconds of the 8-client soak")
-    parser.add_argument("--workers", type=int, default=1, help="server worker processes")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=len(os.sched_getaffinity(0)),
+        help="server worker processes (default: one per core, the throughput setting)",
+    )
     parser.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "server.json")
     args = parser.parse_args()
     if args.quick:
