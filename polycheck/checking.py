@@ -382,7 +382,7 @@ def _run(
     mode_first = np.full((n_plans, n_all, n_modes) if detail else (1, 1, 1), np.inf)
     degenerate = np.zeros(n_plans, dtype=np.int64)
     clear = np.full(n_plans, np.nan)
-    slot_prob = np.zeros((n_plans, n_all * n_modes))
+    slot_prob = np.zeros((n_plans, n_all * n_modes) if mode_prob is not None else (1, 1))
     integrals = np.zeros(n_plans, dtype=np.int64)
     total_degenerate = 0
     if n_plans and n_all:
@@ -404,17 +404,18 @@ def _run(
             from polycheck.kernels.motion import BOUND_SIZE
 
             n_slots = n_all * n_modes
-            ebound = np.zeros((n_plans, n_slabs, BOUND_SIZE))
-            eaabb = np.zeros((n_plans, n_slabs, 4))
-            sbound = np.zeros((n_slots, n_slabs, BOUND_SIZE))
-            saabb = np.zeros((n_slots, n_slabs, 4))
-            srect = np.zeros((n_slots, n_slabs, 4))
-            srate = np.zeros((n_slots, n_slabs))
-            svalid = np.zeros((n_slots, n_slabs), dtype=np.bool_)
-            evalid = np.zeros((n_plans, n_slabs), dtype=np.bool_)
-            edone = np.zeros((n_plans, n_slabs), dtype=np.bool_)
             degenerate_bounds = 0
             if instants is None or mode_prob is not None:
+                # the slab bounds: a discrete check without probability never reads them
+                ebound = np.zeros((n_plans, n_slabs, BOUND_SIZE))
+                eaabb = np.zeros((n_plans, n_slabs, 4))
+                sbound = np.zeros((n_slots, n_slabs, BOUND_SIZE))
+                saabb = np.zeros((n_slots, n_slabs, 4))
+                srect = np.zeros((n_slots, n_slabs, 4))
+                srate = np.zeros((n_slots, n_slabs))
+                svalid = np.zeros((n_slots, n_slabs), dtype=np.bool_)
+                evalid = np.zeros((n_plans, n_slabs), dtype=np.bool_)
+                edone = np.zeros((n_plans, n_slabs), dtype=np.bool_)
                 from polycheck.kernels.motion import bernstein_matrices
 
                 # shared conversion matrices for the slots on the prediction's own horizon (most of them)
@@ -520,14 +521,16 @@ def _run(
                 n_t = instants.shape[0]
                 n_chunks = max(1, -(-n_t // discrete.CHUNK))
                 n_slots = n_all * n_modes
-                epose = np.zeros((n_plans, n_t, 4))
-                eok = np.zeros((n_plans, n_t), dtype=np.bool_)
-                chunk_eaabb = np.zeros((n_plans, n_chunks, 4))
-                spose = np.zeros((n_slots, n_t, 4))
-                sok = np.zeros((n_slots, n_t), dtype=np.bool_)
-                sdefined = np.ones((n_slots, n_t), dtype=np.bool_)
+                # the kernel writes every entry it reads of these (poses and flags where the mover is
+                # active, every chunk box), except the confidence rectangles: zero unless confident
+                epose = np.empty((n_plans, n_t, 4))
+                eok = np.empty((n_plans, n_t), dtype=np.bool_)
+                chunk_eaabb = np.empty((n_plans, n_chunks, 4))
+                spose = np.empty((n_slots, n_t, 4))
+                sok = np.empty((n_slots, n_t), dtype=np.bool_)
+                sdefined = np.empty((n_slots, n_t), dtype=np.bool_)
                 chunk_srect = np.zeros((n_slots, n_t, 2))
-                chunk_saabb = np.zeros((n_slots, n_chunks, 4))
+                chunk_saabb = np.empty((n_slots, n_chunks, 4))
                 kernel_d = discrete.discrete_parallel if parallel else discrete.discrete_serial
                 t0 = _time.perf_counter()
                 kernel_d(
