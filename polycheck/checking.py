@@ -333,6 +333,26 @@ def check(
     return result
 
 
+_MATRICES: dict[tuple[bytes, float, int], NDArrayFloat] = {}
+
+
+def _slab_matrices(edges: NDArrayFloat, horizon: float, size: int) -> NDArrayFloat:
+    """:func:`polycheck.kernels.motion.bernstein_matrices`, kept for the next call with the same slabs.
+
+    A planner checks the same horizon every cycle; the matrices only depend on it (the kernels read them).
+    """
+    key = (edges.tobytes(), horizon, size)
+    mats = _MATRICES.get(key)
+    if mats is None:
+        from polycheck.kernels.motion import bernstein_matrices
+
+        if len(_MATRICES) >= 32:
+            _MATRICES.clear()
+        mats = bernstein_matrices(edges, horizon, size)
+        _MATRICES[key] = mats
+    return mats
+
+
 def _interleave_groups(
     groups: NDArrayInt, order: NDArrayInt, n_threads: int
 ) -> tuple[NDArrayInt, NDArrayInt]:
@@ -416,10 +436,8 @@ def _run(
                 svalid = np.zeros((n_slots, n_slabs), dtype=np.bool_)
                 evalid = np.zeros((n_plans, n_slabs), dtype=np.bool_)
                 edone = np.zeros((n_plans, n_slabs), dtype=np.bool_)
-                from polycheck.kernels.motion import bernstein_matrices
-
                 # shared conversion matrices for the slots on the prediction's own horizon (most of them)
-                mats = bernstein_matrices(edges, scene.poly_horizon, scene.arrays[10].shape[1] // 10)
+                mats = _slab_matrices(edges, scene.poly_horizon, scene.arrays[10].shape[1] // 10)
                 if (clearance and instants is None) or mode_prob is not None:
                     # clearance and probability read every bound: compute them all
                     bounds = collide.slab_bounds_parallel if parallel else collide.slab_bounds_serial
