@@ -414,8 +414,14 @@ def _run(
         # threads are a maximum: below PARALLEL_MIN_PAIRS (plan, slot) pairs the parallel regions'
         # fork/join (~0.05-0.1 ms each on these machines) costs more than it saves
         parallel = n_threads > 1 and n_plans * n_all * n_modes >= PARALLEL_MIN_PAIRS
-        if parallel:
-            groups, order = _interleave_groups(groups, order, n_threads)
+        if parallel:  # kept on the plans, as the grouping is: a planner re-checks the same plans
+            cached = getattr(plans, "_interleave_cache", None)
+            if cached is not None and cached[0] is groups and cached[1] == n_threads:
+                groups, order = cached[2], cached[3]
+            else:
+                key = groups
+                groups, order = _interleave_groups(groups, order, n_threads)
+                plans._interleave_cache = (key, n_threads, groups, order)  # type: ignore[attr-defined]
         previous = numba.get_num_threads() if parallel else 0
         if parallel:  # the serial kernels never start numba's threading layer
             numba.set_num_threads(n_threads)
@@ -624,27 +630,33 @@ def _run(
         clear[:] = np.nan
     collides = np.isfinite(first)
     if not pairs:  # only the plan's earliest pair is reported
-        keep = np.zeros_like(pair_first, dtype=bool)
         rows = np.flatnonzero(collides)
-        keep[rows, first_actor[rows]] = True
-        pair_first = np.where(keep, pair_first, np.inf)
+        kept = pair_first[rows, first_actor[rows]]
+        pair_first = np.full_like(pair_first, np.inf)
+        pair_first[rows, first_actor[rows]] = kept
         if detail:
-            keep3 = np.zeros_like(mode_first, dtype=bool)
-            keep3[rows, first_actor[rows], first_mode[rows]] = True
-            mode_first = np.where(keep3, mode_first, np.inf)
-    is_static = first_actor >= n_actors
-    owner_arr = np.array([*owner, -1], dtype=np.int64)
-    static_idx = np.where(is_static, owner_arr[np.clip(first_actor - n_actors, 0, None)], -1)
+            kept3 = mode_first[rows, first_actor[rows], first_mode[rows]]
+            mode_first = np.full_like(mode_first, np.inf)
+            mode_first[rows, first_actor[rows], first_mode[rows]] = kept3
     n_obstacles = max(owner) + 1 if owner else 0
     static_first = np.full((n_plans, n_obstacles), np.inf)
-    for piece, obstacle in enumerate(owner):
-        static_first[:, obstacle] = np.minimum(static_first[:, obstacle], pair_first[:, n_actors + piece])
-    actor = np.where(is_static, -1, first_actor)
-    mode = np.where(is_static, -1, first_mode)
-    mode = np.where(actor >= 0, mode, np.where(is_static, -1, mode))
+    if owner:
+        is_static = first_actor >= n_actors
+        owner_arr = np.array([*owner, -1], dtype=np.int64)
+        static_idx = np.where(is_static, owner_arr[np.clip(first_actor - n_actors, 0, None)], -1)
+        for piece, obstacle in enumerate(owner):
+            static_first[:, obstacle] = np.minimum(static_first[:, obstacle], pair_first[:, n_actors + piece])
+        actor = np.where(is_static, -1, first_actor)
+        mode = np.where(collides & ~is_static, first_mode, -1)
+    else:  # no static obstacle: the kernel's arrays are the answer
+        static_idx = np.full(n_plans, -1, dtype=np.int64)
+        actor = first_actor
+        mode = np.where(collides, first_mode, -1)
 
     def nan_inf(x: NDArrayFloat) -> NDArrayFloat:
-        return np.where(np.isfinite(x), x, np.nan)
+        x = np.array(x, dtype=np.float64)  # a fresh array: never a view of the kernel's buffers
+        x[np.isinf(x)] = np.nan
+        return x
 
     plan_prob = np.full(n_plans, np.nan)
     pm_prob = None
@@ -661,7 +673,7 @@ def _run(
         collides=collides,
         first_time=nan_inf(first),
         actor=actor,
-        mode=np.where(collides & ~is_static, mode, -1),
+        mode=mode,
         static=static_idx,
         probability=plan_prob,
         clearance=clear,
