@@ -1358,6 +1358,26 @@ BOUND_CHUNK = 32
 
 
 @njit(cache=True, nogil=True)
+def _spread(n: int):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Chunks 0..n-1 in a well-mixed order: iteration q of a ``prange`` works on chunk ``_spread(n)[q]``.
+
+    ``prange`` hands each thread one contiguous block of iterations; the plan chunks come first and cost
+    several times less than the slot chunks, so in their natural order one thread got nearly all of the
+    slots. A golden-ratio stride (coprime to n) puts an even mix of both into every block, whatever the
+    number of threads (which a cached kernel cannot read).
+    """
+    perm = np.empty(n, dtype=np.int64)
+    if n == 0:
+        return perm
+    stride = max(1, int(n * 0.6180339887498949))
+    while math.gcd(stride, n) != 1:
+        stride += 1
+    for q in range(n):
+        perm[q] = (q * stride) % n
+    return perm
+
+
+@njit(cache=True, nogil=True)
 def slab_bounds_serial(
     scene, edges, margin, mats, horizon, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid
 ):  # type: ignore[no-untyped-def]  # pragma: no cover
@@ -1413,7 +1433,9 @@ def slab_bounds_parallel(
     n_pc = (n_plans + BOUND_CHUNK - 1) // BOUND_CHUNK
     n_sc = (n_slots + BOUND_CHUNK - 1) // BOUND_CHUNK
     counts = np.zeros(n_pc + n_sc, dtype=np.int64)
-    for c in prange(n_pc + n_sc):
+    spread = _spread(n_pc + n_sc)
+    for q in prange(n_pc + n_sc):
+        c = spread[q]
         sc1 = (
             a0,
             a1,
@@ -1562,7 +1584,9 @@ def lazy_bounds_parallel(
     n_slots = a12.shape[0]
     n_pc = (n_plans + BOUND_CHUNK - 1) // BOUND_CHUNK
     n_sc = (n_slots + BOUND_CHUNK - 1) // BOUND_CHUNK
-    for c in prange(n_pc + n_sc):
+    spread = _spread(n_pc + n_sc)
+    for q in prange(n_pc + n_sc):
+        c = spread[q]
         sc1 = (
             a0,
             a1,
@@ -1620,7 +1644,9 @@ def lazy_bounds_parallel(
     for g in prange(groups.shape[0] - 1):
         _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, needed)
     counts = np.zeros(n_sc, dtype=np.int64)
-    for c in prange(n_sc):
+    spread_slots = _spread(n_sc)
+    for q in prange(n_sc):
+        c = spread_slots[q]
         sc2 = (
             a0,
             a1,
