@@ -923,8 +923,30 @@ def _group_box(eaabb, evalid, order, g0: int, g1: int, k: int, first, pairs: boo
 
 
 @njit(cache=True, nogil=True)
-def _group_slots(eaabb, evalid, order, g0: int, g1: int, saabb, svalid, out) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Slots whose box over the whole horizon meets the group's (a cheap first filter): into ``out``."""
+def slot_whole_boxes(saabb, svalid, whole) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Each slot's box over the whole horizon (union of its valid slab boxes) into ``whole`` (J, 4);
+    ``x0 > x1`` for a slot valid nowhere."""
+    for j in range(saabb.shape[0]):
+        x0 = INF
+        x1 = -INF
+        y0 = INF
+        y1 = -INF
+        for k in range(saabb.shape[1]):
+            if svalid[j, k]:
+                x0 = min(x0, saabb[j, k, 0])
+                x1 = max(x1, saabb[j, k, 1])
+                y0 = min(y0, saabb[j, k, 2])
+                y1 = max(y1, saabb[j, k, 3])
+        whole[j, 0] = x0
+        whole[j, 1] = x1
+        whole[j, 2] = y0
+        whole[j, 3] = y1
+
+
+@njit(cache=True, nogil=True)
+def _group_slots(eaabb, evalid, order, g0: int, g1: int, swhole, out) -> int:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Slots whose box over the whole horizon (``swhole``) meets the group's (a cheap first filter):
+    into ``out``."""
     whole = np.empty(4)
     whole[0] = INF
     whole[1] = -INF
@@ -939,30 +961,25 @@ def _group_slots(eaabb, evalid, order, g0: int, g1: int, saabb, svalid, out) -> 
                 whole[2] = min(whole[2], eaabb[p, k, 2])
                 whole[3] = max(whole[3], eaabb[p, k, 3])
     n = 0
-    for j in range(saabb.shape[0]):
-        x0 = INF
-        x1 = -INF
-        y0 = INF
-        y1 = -INF
-        for k in range(saabb.shape[1]):
-            if svalid[j, k]:
-                x0 = min(x0, saabb[j, k, 0])
-                x1 = max(x1, saabb[j, k, 1])
-                y0 = min(y0, saabb[j, k, 2])
-                y1 = max(y1, saabb[j, k, 3])
-        if x0 <= whole[1] and whole[0] <= x1 and y0 <= whole[3] and whole[2] <= y1:
+    for j in range(swhole.shape[0]):
+        if (
+            swhole[j, 0] <= whole[1]
+            and whole[0] <= swhole[j, 1]
+            and swhole[j, 2] <= whole[3]
+            and whole[2] <= swhole[j, 3]
+        ):
             out[n] = j
             n += 1
     return n
 
 
 @njit(cache=True, nogil=True)
-def _mark_group(groups, order, g: int, edges, eaabb, evalid, saabb, svalid, needed) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+def _mark_group(groups, order, g: int, edges, eaabb, evalid, saabb, svalid, swhole, needed) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Mark the slot-slabs that reach group g's box: only those get full bounds."""
     gbox = np.empty(4)
     no_first = np.zeros(1)
     near = np.empty(saabb.shape[0], dtype=np.int64)
-    n_near = _group_slots(eaabb, evalid, order, groups[g], groups[g + 1], saabb, svalid, near)
+    n_near = _group_slots(eaabb, evalid, order, groups[g], groups[g + 1], swhole, near)
     for k in range(edges.shape[0] - 1):
         if not _group_box(eaabb, evalid, order, groups[g], groups[g + 1], k, no_first, True, 0.0, gbox):
             continue
@@ -1029,6 +1046,7 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
     pair_first,
     mode_first,
     degenerate,
+    swhole,
 ):
     """Earliest contacts of the plans of group g (slab by slab, earliest first).
 
@@ -1066,7 +1084,7 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
     best_slot = np.full(g1 - g0, -1, dtype=np.int64)
     work = buf[0]
     near = np.empty(n_slots, dtype=np.int64)
-    n_near = _group_slots(eaabb, evalid, order, g0, g1, saabb, svalid, near)
+    n_near = _group_slots(eaabb, evalid, order, g0, g1, swhole, near)
     for k in range(n_slabs):
         # the group's box in this slab, then the slots that reach it
         if not _group_box(eaabb, evalid, order, g0, g1, k, first, pairs, edges[k], gbox):
@@ -1522,8 +1540,10 @@ def lazy_bounds_serial(
     returns the undefined-heading count. Plan bounds are left to the contact search."""
     _cheap_plan_boxes(scene, 0, scene[4].shape[0], edges, margin, eaabb, evalid)
     _cheap_slot_boxes(scene, 0, scene[12].shape[0], edges, margin, mats, horizon, saabb, srect, srate, svalid)
+    swhole = np.empty((saabb.shape[0], 4))
+    slot_whole_boxes(saabb, svalid, swhole)
     for g in range(groups.shape[0] - 1):
-        _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, needed)
+        _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, swhole, needed)
     return _needed_slot_bounds(scene, 0, scene[12].shape[0], edges, mats, horizon, needed, sbound)
 
 
@@ -1641,8 +1661,10 @@ def lazy_bounds_parallel(
                 svalid,
             )
     # marking writes only True: concurrent groups cannot conflict
+    swhole = np.empty((saabb.shape[0], 4))
+    slot_whole_boxes(saabb, svalid, swhole)
     for g in prange(groups.shape[0] - 1):
-        _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, needed)
+        _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, swhole, needed)
     counts = np.zeros(n_sc, dtype=np.int64)
     spread_slots = _spread(n_sc)
     for q in prange(n_sc):
@@ -1716,6 +1738,8 @@ def contact_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
     degenerate,
 ):
     """Certified continuous contact search (see :func:`polycheck.checking.check`), serial."""
+    swhole = np.empty((saabb.shape[0], 4))
+    slot_whole_boxes(saabb, svalid, swhole)
     for g in range(groups.shape[0] - 1):
         _contact_group(
             scene,
@@ -1744,6 +1768,7 @@ def contact_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
             pair_first,
             mode_first,
             degenerate,
+            swhole,
         )
 
 
@@ -1776,6 +1801,8 @@ def contact_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
     degenerate,
 ):
     """Parallel twin of :func:`contact_serial` (prange over plan groups)."""
+    swhole = np.empty((saabb.shape[0], 4))
+    slot_whole_boxes(saabb, svalid, swhole)
     (
         a0,
         a1,
@@ -1872,6 +1899,7 @@ def contact_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
             pair_first,
             mode_first,
             degenerate,
+            swhole,
         )
 
 
