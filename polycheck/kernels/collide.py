@@ -869,6 +869,7 @@ def _cheap_slot_boxes(
     )
     confident = scene[24] > 0.0
     work = np.zeros((8, _width(scene)))
+    size = smc.shape[1] // 10
     for j in range(j0, j1):
         act = sact[j]
         for k in range(edges.shape[0] - 1):
@@ -884,18 +885,42 @@ def _cheap_slot_boxes(
                 and a == edges[k]
                 and b == edges[k + 1]
             )
-            path_box(smi, smf, smc, smw, j, a, b, work, saabb[j, k], mats, k if shared else -1)
-            rect = srect[j, k]
-            if confident:
-                srate[j, k] = conf_bound(scene, j, a, b, work, rect)
+            if shared:
+                # path_box with the shared matrices, written out: the call (array arguments and the
+                # view of saabb[j, k], each with its reference count) cost 5x the arithmetic here
+                d = smi[j, 1]
+                x0 = INF
+                x1 = -INF
+                y0 = INF
+                y1 = -INF
+                for i in range(d + 1):
+                    px = 0.0
+                    py = 0.0
+                    for n in range(d + 1):
+                        m = mats[k, d, i, n]
+                        px += m * smc[j, n]
+                        py += m * smc[j, size + n]
+                    x0 = min(x0, px)
+                    x1 = max(x1, px)
+                    y0 = min(y0, py)
+                    y1 = max(y1, py)
+                saabb[j, k, 0] = x0
+                saabb[j, k, 1] = x1
+                saabb[j, k, 2] = y0
+                saabb[j, k, 3] = y1
             else:
-                rect[0] = 0.0
-                rect[1] = 0.0
-                rect[2] = aframe[act, 0]
-                rect[3] = aframe[act, 1]
+                path_box(smi, smf, smc, smw, j, a, b, work, saabb[j, k], mats, -1)
+            if confident:
+                srate[j, k] = conf_bound(scene, j, a, b, work, srect[j, k])
+            else:
+                srect[j, k, 0] = 0.0
+                srect[j, k, 1] = 0.0
+                srect[j, k, 2] = aframe[act, 0]
+                srect[j, k, 3] = aframe[act, 1]
                 srate[j, k] = 0.0
-            gx = arho[act] + margin + rect[0] * abs(rect[2]) + rect[1] * abs(rect[3])
-            gy = arho[act] + margin + rect[0] * abs(rect[3]) + rect[1] * abs(rect[2])
+            r0, r1, r2, r3 = srect[j, k, 0], srect[j, k, 1], srect[j, k, 2], srect[j, k, 3]
+            gx = arho[act] + margin + r0 * abs(r2) + r1 * abs(r3)
+            gy = arho[act] + margin + r0 * abs(r3) + r1 * abs(r2)
             saabb[j, k, 0] -= gx
             saabb[j, k, 1] += gx
             saabb[j, k, 2] -= gy
