@@ -467,7 +467,7 @@ def _advance(
     return step, False, False
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _advance_box(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     emi,
     emf,
