@@ -86,6 +86,19 @@ def _scale_max(scene, j: int, a: float, b: float, work: NDArrayFloat) -> float: 
     return hi
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _slab_gap(bd, box, rho: float, margin: float, smax: float, floor: float) -> bool:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """False when the slot's mass over the ego's swept ``box`` (x0, x1, y0, y1) is provably <= ``floor``
+    throughout the slab: the distance from the mean's path box (bound ``bd``) to ``box``, less the
+    actor's bounding radius ``rho`` and ``margin``, is ``g`` and ``P <= 2 exp(-g / (sqrt 2 smax))``."""
+    hx = bd[2] * abs(bd[4]) + bd[3] * abs(bd[5])
+    hy = bd[2] * abs(bd[5]) + bd[3] * abs(bd[4])
+    dx = max(0.0, max(bd[0] - hx - box[1], box[0] - bd[0] - hx))
+    dy = max(0.0, max(bd[1] - hy - box[3], box[2] - bd[1] - hy))
+    gap = math.sqrt(dx * dx + dy * dy) - rho - margin
+    return not (gap > 0.0 and 2.0 * math.exp(-gap / (SQRT2 * smax)) <= floor)
+
+
 @njit(cache=True, nogil=True)
 def _instant_bound(scene, p: int, j: int, t: float, margin: float, ep, sp, px, py) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Upper bound of the collision probability at t: the mass of the region's bounding box in the scale
@@ -236,12 +249,37 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
     hull = np.zeros((256, 2))
     cand_t = np.zeros(grid.shape[0] + 1)
     cand_b = np.zeros(grid.shape[0] + 1)
-    for gi in range(groups[g], groups[g + 1]):
-        p = order[gi]
-        for j in range(n_slots):
-            if not hasconf[j]:
+    # the group's box per slab: a slot-slab pruned against it is pruned for every plan of the group (the
+    # distance to the union is at most the distance to any member), which spares the per-plan tests
+    g0, g1 = groups[g], groups[g + 1]
+    gbox = np.empty((n_slabs, 4))
+    for k in range(n_slabs):
+        gbox[k, 0] = math.inf
+        gbox[k, 1] = -math.inf
+        gbox[k, 2] = math.inf
+        gbox[k, 3] = -math.inf
+        for gi in range(g0, g1):
+            p = order[gi]
+            if evalid[p, k]:
+                gbox[k, 0] = min(gbox[k, 0], eaabb[p, k, 0])
+                gbox[k, 1] = max(gbox[k, 1], eaabb[p, k, 1])
+                gbox[k, 2] = min(gbox[k, 2], eaabb[p, k, 2])
+                gbox[k, 3] = max(gbox[k, 3], eaabb[p, k, 3])
+    live = np.zeros(n_slabs, dtype=np.bool_)
+    for j in range(n_slots):
+        if not hasconf[j]:
+            continue
+        act = sact[j]
+        any_live = False
+        for k in range(n_slabs):
+            live[k] = False
+            if not svalid[j, k] or gbox[k, 0] > gbox[k, 1]:
                 continue
-            act = sact[j]
+            if _slab_gap(sbound[j, k], gbox[k], arho[act], margin, smax[j, k], floor):
+                live[k] = True
+                any_live = True
+        for gi in range(g0, g1):
+            p = order[gi]
             # the instants whose cheap bound exceeds the floor (the contact instant included)
             n = 0
             tc = contact[p, act]
@@ -251,21 +289,17 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
                     cand_t[n] = tc
                     cand_b[n] = bound
                     n += 1
+            if not any_live and tc == math.inf:
+                slot_prob[p, j] = 0.0
+                continue
             for k in range(n_slabs):
-                if not (svalid[j, k] and evalid[p, k]):
+                if not (live[k] and evalid[p, k]):
                     continue
                 a = max(edges[k], estart[p], sstart[j])
                 b = min(edges[k + 1], eend[p], send[j])
                 if a > b:
                     continue
-                # distance from the mean's path box to the ego's swept box grown by the actor and margins
-                bd = sbound[j, k]
-                hx = bd[2] * abs(bd[4]) + bd[3] * abs(bd[5])
-                hy = bd[2] * abs(bd[5]) + bd[3] * abs(bd[4])
-                dx = max(0.0, max(bd[0] - hx - eaabb[p, k, 1], eaabb[p, k, 0] - bd[0] - hx))
-                dy = max(0.0, max(bd[1] - hy - eaabb[p, k, 3], eaabb[p, k, 2] - bd[1] - hy))
-                gap = math.sqrt(dx * dx + dy * dy) - arho[act] - margin
-                if gap > 0.0 and 2.0 * math.exp(-gap / (SQRT2 * smax[j, k])) <= floor:
+                if not _slab_gap(sbound[j, k], eaabb[p, k], arho[act], margin, smax[j, k], floor):
                     continue
                 for i in range(grid_lo[k], grid_hi[k]):
                     t = grid[i]
