@@ -610,5 +610,14 @@ def laplace_tail_bound(
         y0 = min(y0, py[i])
         y1 = max(y1, py[i])
     r = max(radius, 0.0)
-    mass = _interval_mass((x0 - r) / bx, (x1 + r) / bx) * _interval_mass((y0 - r) / by, (y1 + r) / by)
+    return laplace_box_bound(x0 - r, x1 + r, y0 - r, y1 + r, bx, by)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def laplace_box_bound(
+    x0: float, x1: float, y0: float, y1: float, bx: float, by: float
+) -> float:  # pragma: no cover
+    """:func:`laplace_tail_bound` of the box ``[x0, x1] × [y0, y1]`` (metres, relative to the mean, in the
+    distribution's axes): its probability, inflated by 1e-9 relative."""
+    mass = _interval_mass(x0 / bx, x1 / bx) * _interval_mass(y0 / by, y1 / by)
     return min(1.0, mass * (1.0 + _BOUND_SLACK))

@@ -28,6 +28,7 @@ from polycheck._typing import NDArrayFloat
 from polycheck.kernels.collide import _buffers, _width
 from polycheck.kernels.geometry import convex_hull
 from polycheck.kernels.laplace import (
+    laplace_box_bound,
     laplace_polygon_probability,
     laplace_rounded_polygon_probability,
     laplace_tail_bound,
@@ -87,16 +88,20 @@ def _scale_max(scene, j: int, a: float, b: float, work: NDArrayFloat) -> float: 
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _slab_gap(bd, box, rho: float, margin: float, smax: float, floor: float) -> bool:  # type: ignore[no-untyped-def]  # pragma: no cover
-    """False when the slot's mass over the ego's swept ``box`` (x0, x1, y0, y1) is provably <= ``floor``
-    throughout the slab: the distance from the mean's path box (bound ``bd``) to ``box``, less the
-    actor's bounding radius ``rho`` and ``margin``, is ``g`` and ``P <= 2 exp(-g / (sqrt 2 smax))``."""
+def _slab_live(bd, box, reach: float) -> bool:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """False when the slot's mass over the ego's swept ``box`` (x0, x1, y0, y1) is provably <= the floor
+    throughout the slab.
+
+    With ``g`` the distance from the mean's path box (bound ``bd``) to ``box`` less the actor's bounding
+    radius and the margin, ``P <= 2 exp(-g / (sqrt 2 smax))``, which is <= floor once
+    ``g >= sqrt 2 smax ln(2 / floor)``; ``reach`` is that distance plus the radius and the margin, so the
+    test needs neither a square root nor an exponential (it ran for every plan, slot and slab).
+    """
     hx = bd[2] * abs(bd[4]) + bd[3] * abs(bd[5])
     hy = bd[2] * abs(bd[5]) + bd[3] * abs(bd[4])
     dx = max(0.0, max(bd[0] - hx - box[1], box[0] - bd[0] - hx))
     dy = max(0.0, max(bd[1] - hy - box[3], box[2] - bd[1] - hy))
-    gap = math.sqrt(dx * dx + dy * dy) - rho - margin
-    return not (gap > 0.0 and 2.0 * math.exp(-gap / (SQRT2 * smax)) <= floor)
+    return dx * dx + dy * dy <= reach * reach
 
 
 @njit(cache=True, nogil=True)
@@ -134,6 +139,53 @@ def _instant_bound(scene, p: int, j: int, t: float, margin: float, ep, sp, px, p
     px[3] = xmin - grow
     py[3] = ymax + grow
     return laplace_tail_bound(px, py, 4, 0.0, bx, by)
+
+
+@njit(cache=True, nogil=True)
+def _grid_states(scene, grid, epose, sstate) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Mover states at every grid instant, once per call rather than once per (plan, slot, instant):
+    ``epose (P, n, 4)`` the plans' poses (x, y, cos, sin), ``sstate (J, n, 6)`` the slots' mean poses and
+    Laplace scales (x, y, cos, sin, b_x, b_y). Outside a mover's time range the values are unused."""
+    for p in range(epose.shape[0]):
+        for i in range(grid.shape[0]):
+            mover_pose(scene[0], scene[1], scene[2], scene[3], p, grid[i], epose[p, i])
+    for j in range(sstate.shape[0]):
+        if not scene[28][j]:
+            continue
+        for i in range(grid.shape[0]):
+            mover_pose(scene[8], scene[9], scene[10], scene[11], j, grid[i], sstate[j, i])
+            bx, by = _scale_at(scene, j, grid[i])
+            sstate[j, i, 4] = bx
+            sstate[j, i, 5] = by
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _grid_bound(scene, p: int, j: int, i: int, margin: float, epose, sstate) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`_instant_bound` at grid instant i from the precomputed states (the same operations in the
+    same order, so the same value to the last bit)."""
+    ecore, sact, arho, aframe = scene[4], scene[12], scene[20], scene[29]
+    act = sact[j]
+    fc = aframe[act, 0]
+    fs = aframe[act, 1]
+    e0, e1, e2, e3 = epose[p, i, 0], epose[p, i, 1], epose[p, i, 2], epose[p, i, 3]
+    s0, s1 = sstate[j, i, 0], sstate[j, i, 1]
+    xmin = math.inf
+    xmax = -math.inf
+    ymin = math.inf
+    ymax = -math.inf
+    for v in range(4):
+        wx = e0 + e2 * ecore[p, v, 0] - e3 * ecore[p, v, 1] - s0
+        wy = e1 + e3 * ecore[p, v, 0] + e2 * ecore[p, v, 1] - s1
+        u = wx * fc + wy * fs
+        w = -wx * fs + wy * fc
+        xmin = min(xmin, u)
+        xmax = max(xmax, u)
+        ymin = min(ymin, w)
+        ymax = max(ymax, w)
+    grow = arho[act] + 2.0 * margin
+    return laplace_box_bound(
+        xmin - grow, xmax + grow, ymin - grow, ymax + grow, sstate[j, i, 4], sstate[j, i, 5]
+    )
 
 
 @njit(cache=True, nogil=True)
@@ -233,6 +285,8 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
     smax,
     slot_prob,
     integrals,
+    epose,
+    sstate,
 ):
     """Max over instants of the collision probability per (plan, slot) for the plans of group g.
 
@@ -266,6 +320,8 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
                 gbox[k, 2] = min(gbox[k, 2], eaabb[p, k, 2])
                 gbox[k, 3] = max(gbox[k, 3], eaabb[p, k, 3])
     live = np.zeros(n_slabs, dtype=np.bool_)
+    reach = np.zeros(n_slabs)
+    log_ratio = max(0.0, math.log(2.0 / floor))
     for j in range(n_slots):
         if not hasconf[j]:
             continue
@@ -273,9 +329,10 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
         any_live = False
         for k in range(n_slabs):
             live[k] = False
+            reach[k] = SQRT2 * smax[j, k] * log_ratio + arho[act] + margin
             if not svalid[j, k] or gbox[k, 0] > gbox[k, 1]:
                 continue
-            if _slab_gap(sbound[j, k], gbox[k], arho[act], margin, smax[j, k], floor):
+            if _slab_live(sbound[j, k], gbox[k], reach[k]):
                 live[k] = True
                 any_live = True
         for gi in range(g0, g1):
@@ -299,13 +356,13 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
                 b = min(edges[k + 1], eend[p], send[j])
                 if a > b:
                     continue
-                if not _slab_gap(sbound[j, k], eaabb[p, k], arho[act], margin, smax[j, k], floor):
+                if not _slab_live(sbound[j, k], eaabb[p, k], reach[k]):
                     continue
                 for i in range(grid_lo[k], grid_hi[k]):
                     t = grid[i]
                     if t < a or t > b:
                         continue
-                    bound = _instant_bound(scene, p, j, t, margin, buf[4], buf[11], px, py)
+                    bound = _grid_bound(scene, p, j, i, margin, epose, sstate)
                     if bound > floor:
                         cand_t[n] = t
                         cand_b[n] = bound
@@ -365,6 +422,9 @@ def probability_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - co
 ):
     """Per (plan, slot) maximum collision probability over the instants ``grid`` (and contacts), serial."""
     _slot_scale_max(scene, edges, svalid, smax)
+    epose = np.empty((scene[4].shape[0], grid.shape[0], 4))
+    sstate = np.empty((scene[12].shape[0], grid.shape[0], 6))
+    _grid_states(scene, grid, epose, sstate)
     for g in range(groups.shape[0] - 1):
         _probability_group(
             scene,
@@ -385,6 +445,8 @@ def probability_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - co
             smax,
             slot_prob,
             integrals,
+            epose,
+            sstate,
         )
 
 
@@ -410,6 +472,9 @@ def probability_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - 
 ):
     """Parallel twin of :func:`probability_serial` (prange over plan groups)."""
     _slot_scale_max(scene, edges, svalid, smax)
+    epose = np.empty((scene[4].shape[0], grid.shape[0], 4))
+    sstate = np.empty((scene[12].shape[0], grid.shape[0], 6))
+    _grid_states(scene, grid, epose, sstate)
     # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
     (
         a0,
@@ -499,4 +564,6 @@ def probability_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - 
             smax,
             slot_prob,
             integrals,
+            epose,
+            sstate,
         )
