@@ -33,6 +33,7 @@ Plug-in contract (``/v1/predict`` and any other extra route)
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import threading
 from collections.abc import AsyncIterator, Callable
@@ -87,6 +88,11 @@ class KernelWarmup:
             self.error = exc
             log.error("kernel warm-up failed", exc_info=exc)
             return
+        # Everything alive now (modules, numba's and FastAPI's object graphs) lives as long as the process:
+        # move it out of the collector's generations, so that the collections a large request's lists
+        # trigger do not traverse it every time.
+        gc.collect()
+        gc.freeze()
         self.done.set()
 
     def kernels_compiled(self) -> bool:
