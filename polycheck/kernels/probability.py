@@ -104,15 +104,12 @@ def _slab_live(bd, box, reach: float) -> bool:  # type: ignore[no-untyped-def]  
     return dx * dx + dy * dy <= reach * reach
 
 
-@njit(cache=True, nogil=True)
-def _instant_bound(scene, p: int, j: int, t: float, margin: float, ep, sp, px, py) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Upper bound of the collision probability at t: the mass of the region's bounding box in the scale
-    frame (the ego box's corners grown by the actor's bounding radius and 2 margin). Leaves the poses in
-    ``ep``, ``sp``."""
+@njit(cache=True, nogil=True, inline="always")
+def _region_bound(scene, p: int, j: int, margin: float, e0, e1, e2, e3, s0, s1, bx, by) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Upper bound of the collision probability with the ego at pose (e0, e1, e2, e3) = (x, y, cos, sin) and
+    slot j's mean at (s0, s1), Laplace scales (bx, by): the mass of the region's bounding box in the scale
+    frame (the ego box's corners grown by the actor's bounding radius and 2 margin)."""
     ecore, sact, arho, aframe = scene[4], scene[12], scene[20], scene[29]
-    mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
-    mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
-    bx, by = _scale_at(scene, j, t)
     act = sact[j]
     fc = aframe[act, 0]
     fs = aframe[act, 1]
@@ -121,8 +118,8 @@ def _instant_bound(scene, p: int, j: int, t: float, margin: float, ep, sp, px, p
     ymin = math.inf
     ymax = -math.inf
     for v in range(4):
-        wx = ep[0] + ep[2] * ecore[p, v, 0] - ep[3] * ecore[p, v, 1] - sp[0]
-        wy = ep[1] + ep[3] * ecore[p, v, 0] + ep[2] * ecore[p, v, 1] - sp[1]
+        wx = e0 + e2 * ecore[p, v, 0] - e3 * ecore[p, v, 1] - s0
+        wy = e1 + e3 * ecore[p, v, 0] + e2 * ecore[p, v, 1] - s1
         u = wx * fc + wy * fs
         w = -wx * fs + wy * fc
         xmin = min(xmin, u)
@@ -130,15 +127,16 @@ def _instant_bound(scene, p: int, j: int, t: float, margin: float, ep, sp, px, p
         ymin = min(ymin, w)
         ymax = max(ymax, w)
     grow = arho[act] + 2.0 * margin
-    px[0] = xmin - grow
-    py[0] = ymin - grow
-    px[1] = xmax + grow
-    py[1] = ymin - grow
-    px[2] = xmax + grow
-    py[2] = ymax + grow
-    px[3] = xmin - grow
-    py[3] = ymax + grow
-    return laplace_tail_bound(px, py, 4, 0.0, bx, by)
+    return laplace_box_bound(xmin - grow, xmax + grow, ymin - grow, ymax + grow, bx, by)
+
+
+@njit(cache=True, nogil=True)
+def _instant_bound(scene, p: int, j: int, t: float, margin: float, ep, sp) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
+    """:func:`_region_bound` at any instant t (poses evaluated here, left in ``ep``, ``sp``)."""
+    mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
+    mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
+    bx, by = _scale_at(scene, j, t)
+    return _region_bound(scene, p, j, margin, ep[0], ep[1], ep[2], ep[3], sp[0], sp[1], bx, by)
 
 
 @njit(cache=True, nogil=True)
@@ -161,30 +159,20 @@ def _grid_states(scene, grid, epose, sstate) -> None:  # type: ignore[no-untyped
 
 @njit(cache=True, nogil=True, inline="always")
 def _grid_bound(scene, p: int, j: int, i: int, margin: float, epose, sstate) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
-    """:func:`_instant_bound` at grid instant i from the precomputed states (the same operations in the
-    same order, so the same value to the last bit)."""
-    ecore, sact, arho, aframe = scene[4], scene[12], scene[20], scene[29]
-    act = sact[j]
-    fc = aframe[act, 0]
-    fs = aframe[act, 1]
-    e0, e1, e2, e3 = epose[p, i, 0], epose[p, i, 1], epose[p, i, 2], epose[p, i, 3]
-    s0, s1 = sstate[j, i, 0], sstate[j, i, 1]
-    xmin = math.inf
-    xmax = -math.inf
-    ymin = math.inf
-    ymax = -math.inf
-    for v in range(4):
-        wx = e0 + e2 * ecore[p, v, 0] - e3 * ecore[p, v, 1] - s0
-        wy = e1 + e3 * ecore[p, v, 0] + e2 * ecore[p, v, 1] - s1
-        u = wx * fc + wy * fs
-        w = -wx * fs + wy * fc
-        xmin = min(xmin, u)
-        xmax = max(xmax, u)
-        ymin = min(ymin, w)
-        ymax = max(ymax, w)
-    grow = arho[act] + 2.0 * margin
-    return laplace_box_bound(
-        xmin - grow, xmax + grow, ymin - grow, ymax + grow, sstate[j, i, 4], sstate[j, i, 5]
+    """:func:`_region_bound` at grid instant i from the precomputed states (:func:`_grid_states`)."""
+    return _region_bound(
+        scene,
+        p,
+        j,
+        margin,
+        epose[p, i, 0],
+        epose[p, i, 1],
+        epose[p, i, 2],
+        epose[p, i, 3],
+        sstate[j, i, 0],
+        sstate[j, i, 1],
+        sstate[j, i, 4],
+        sstate[j, i, 5],
     )
 
 
@@ -341,7 +329,7 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
             n = 0
             tc = contact[p, act]
             if tc < math.inf:
-                bound = _instant_bound(scene, p, j, tc, margin, buf[4], buf[11], px, py)
+                bound = _instant_bound(scene, p, j, tc, margin, buf[4], buf[11])
                 if bound > floor:
                     cand_t[n] = tc
                     cand_b[n] = bound
