@@ -67,7 +67,6 @@ class KernelWarmup:
     def __init__(self, threads: int, enabled: bool) -> None:
         self.threads = threads
         self.done = threading.Event()
-        self.missing: list[str] = []
         self.error: BaseException | None = None
         if not enabled:
             self.done.set()
@@ -81,9 +80,7 @@ class KernelWarmup:
         from .service import warm_up
 
         try:
-            self.missing = warm_up(self.threads)
-            if self.missing:
-                log.warning("kernel paths not available yet", extra={"missing": self.missing})
+            warm_up(self.threads)
         except BaseException as exc:  # a broken kernel must show in the log and keep /readyz at 503
             self.error = exc
             log.error("kernel warm-up failed", exc_info=exc)

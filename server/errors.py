@@ -144,7 +144,6 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     413: {"description": "Body larger than POLYCHECK_MAX_BODY_BYTES, or work over a budget"},
     415: {"description": "Content-Type is neither application/json nor application/msgpack"},
     422: {"description": "A field is invalid; `detail[].loc` is its JSON path"},
-    501: {"description": "A feature the kernel does not offer yet"},
     503: {"description": "Too many checks running and waiting (Retry-After: 1)"},
     500: {"description": "Internal error"},
 }

@@ -14,7 +14,6 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
-from typing import Any, cast
 
 import numpy as np
 
@@ -77,19 +76,10 @@ def check(body: bytes, media_in: str, media_out: str, settings: Settings, enqueu
         result = polycheck_check(
             inputs.predictions,
             inputs.plans,
-            static=cast(
-                Any, inputs.static
-            ),  # check() takes StaticObstacles too; its annotation says Sequence
+            static=inputs.static,
             threads=settings.kernel_threads,
             **inputs.options,
         )
-    except (NotImplementedError, ImportError) as exc:
-        raise ApiError(
-            501,
-            "not_implemented",
-            f"the kernel cannot do this yet: {exc}",
-            [{"loc": ["body", "options"], "msg": str(exc), "type": "not_implemented"}],
-        ) from exc
     except (ValueError, TypeError) as exc:
         raise _kernel_error(exc) from exc
     t3 = time.perf_counter()
@@ -132,11 +122,11 @@ def fit(body: bytes, media_in: str, media_out: str, settings: Settings, enqueued
     return Outcome(codec.encode(response, media_out), timing, 0)
 
 
-def warm_up(threads: int) -> list[str]:
+def warm_up(threads: int) -> None:
     """Compile (or load from numba's cache) every kernel a request can reach, on a tiny scene.
 
     Continuous with clearance, polynomial and waypoint actors, both plan kinds, a static polygon, then
-    the discrete, probability and confidence paths. Returns the paths the kernel does not offer (yet).
+    the discrete, probability and confidence paths.
     """
     import shapely
 
@@ -172,7 +162,6 @@ def warm_up(threads: int) -> list[str]:
         ),
     )
     static = StaticObstacles([shapely.Polygon([(30, -1), (32, -1), (32, 1), (30, 1)])], ["kerb"])
-    missing = []
     variants: list[tuple[str, dict[str, object]]] = [
         ("continuous", {"detail": True}),
         ("continuous-no-clearance", {"clearance": False, "pairs": False}),
@@ -183,9 +172,5 @@ def warm_up(threads: int) -> list[str]:
     ]
     for name, kwargs in variants:
         started = time.perf_counter()
-        try:
-            polycheck_check(pred, plans, static=static, threads=threads, **kwargs)  # type: ignore[arg-type]
-        except (NotImplementedError, ImportError) as exc:
-            missing.append(f"{name}: {exc}")
+        polycheck_check(pred, plans, static=static, threads=threads, **kwargs)  # type: ignore[arg-type]
         log.info("warm-up", extra={"variant": name, "ms": round(1e3 * (time.perf_counter() - started), 1)})
-    return missing
