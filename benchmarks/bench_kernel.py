@@ -113,7 +113,7 @@ def run_rows(rows: list[Row], label: str) -> None:
                 verdict, times = row.fn()
                 row.samples.append(times)
             row.verdict = verdict
-        except (NotImplementedError, ImportError) as exc:
+        except ImportError as exc:  # an optional peer (e.g. CommonRoad without the bench extra)
             row.error = f"{type(exc).__name__}: {exc}"
             print(f"  [{label}] {row.method} ({row.threads} thr): not available — {row.error}", flush=True)
     rounds = max((r.reps for r in rows), default=0)
@@ -755,7 +755,7 @@ def run_scaling(
             for m, t, fn in cells:  # untimed first run (JIT loading); drops what is not available
                 try:
                     fn()
-                except (NotImplementedError, ImportError):
+                except ImportError:  # an optional peer not installed
                     continue
                 samples[(m, t)] = []
                 live.append((m, t, fn))

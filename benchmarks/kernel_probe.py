@@ -99,12 +99,7 @@ def main() -> None:
     else:
         cfg = CONFIGS[args.config]
         out["config"] = args.config
-        try:
-            check(pred.select([0]), plans.select([0]), threads=args.threads, **cfg)
-        except (NotImplementedError, ImportError) as exc:
-            out["error"] = f"{type(exc).__name__}: {exc}"
-            print(json.dumps(out))
-            return
+        check(pred.select([0]), plans.select([0]), threads=args.threads, **cfg)
         before = _status()
         out["peak_reset"] = _reset_peak()
         t2 = time.perf_counter()
