@@ -19,7 +19,7 @@ numpy box poses at the instants; evaluating them (the "numpy poses" row) is *not
 Timing: every row is run once untimed (JIT loading, verdicts), then the rows are repeated in interleaved
 rounds (each round runs every row once, in a fresh random order) because the 2 cores are shared; we report the
 median and the spread (p25–p75, min–max) of each row. The verdicts of every row are compared with the
-reference (S1/S2: ``../shared/scenes/*_reference.json``; S3: a brute-force SAT at 10 Hz and 1 kHz computed
+reference (S1/S2: ``data/scenes/*_reference.json``; S3: a brute-force SAT at 10 Hz and 1 kHz computed
 here; S2x5: copy 0 against S2's reference, the rest against CommonRoad); any mismatch is listed with its plan
 ids and makes the script exit with status 1 (after writing the results).
 

@@ -1,4 +1,4 @@
-"""The scenes of ``bench_kernel.py``: S1 and S2 from ``../shared/scenes``, S2×5 (tiled S2 fan) and S3 (NGSIM).
+"""The scenes of ``bench_kernel.py``: S1 and S2 from ``data/scenes``, S2×5 (tiled S2 fan) and S3 (NGSIM).
 
 Each builder returns a :class:`BenchScene`: polycheck's inputs (``Predictions``, ``EgoPlans``), the
 discrete instants, the numpy arrays from which :func:`peers.peer_input` evaluates the peers' poses, and the
@@ -20,7 +20,7 @@ from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 
 REPO = Path(__file__).resolve().parents[1]
-SCENES = REPO.parent / "shared" / "scenes"
+SCENES = REPO / "data" / "scenes"  # copies of ../shared/scenes, so the benchmark runs on a fresh clone
 NGSIM = REPO / "data" / "sample" / "ngsim_tracks.csv.gz"
 
 #: Discrete instants of S1/S2/S3: t = 0.1, 0.2, ... 8.0 s (k / 10 is the double nearest to k·0.1).

@@ -1,6 +1,6 @@
-"""Make the benchmark payloads of the HTTP service from the shared scene S1.
+"""Make the benchmark payloads of the HTTP service from the benchmark scene S1 (``data/scenes/s1.npz``).
 
-    python benchmarks/make_payloads.py [--scene ../shared/scenes/s1.npz] [--out benchmarks/payloads]
+    python benchmarks/make_payloads.py [--scene data/scenes/s1.npz] [--out benchmarks/payloads]
 
 writes ``s1.json`` (a ``POST /v1/check`` body: 50 cubic actors, 200 waypoint plans of 81 poses; positions
 rounded to 1e-4 m, angles and the unitless s, c coefficients to 1e-5, about 460 KB) and ``s1.msgpack``
@@ -72,7 +72,7 @@ def s1_request(scene: Path) -> dict:
 def main() -> None:
     """Write the payloads."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scene", type=Path, default=REPO.parent / "shared" / "scenes" / "s1.npz")
+    parser.add_argument("--scene", type=Path, default=REPO / "data" / "scenes" / "s1.npz")
     parser.add_argument("--out", type=Path, default=REPO / "benchmarks" / "payloads")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)

@@ -25,7 +25,7 @@ from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle
 
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data" / "scenes"
 
 #: S1: the continuous check reports the 1 kHz reference's 311 pairs plus these near-miss extras
 #: (plan, actor) -> true minimum distance (m). None today.

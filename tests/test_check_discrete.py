@@ -25,7 +25,7 @@ from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Circle
 
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data" / "scenes"
 CAP = 10.0
 
 #: random_scene flavours (see polycheck.reference.random_scene)

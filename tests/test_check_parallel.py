@@ -22,7 +22,7 @@ from polycheck.checking import CheckResult, check
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data" / "scenes"
 
 FIELDS = (
     "collides",

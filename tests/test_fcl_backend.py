@@ -30,7 +30,7 @@ from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle, Polygon, convex_hull_ccw, is_native
 
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data" / "scenes"
 
 
 def ellipse(n: int, length: float, width: float, phase: float = 0.1) -> Polygon:
