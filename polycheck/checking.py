@@ -240,26 +240,26 @@ def check(
     )
     if backend not in ("numba", "fcl"):
         raise ValueError(f"backend = {backend!r}: expected 'numba' or 'fcl'")
+    # the validated arguments, as both python-fcl routes take them
+    validated: dict[str, Any] = {
+        "times": instants,
+        "plan_time_offset": offset,
+        "margin": m,
+        "confidence": conf,
+        "min_probability": minp,
+        "probability": probability,
+        "clearance": clearance,
+        "pairs": pairs,
+        "detail": detail,
+        "static": static,
+        "tol": tolerance,
+        "clearance_cap": cap,
+        "dt": dt,
+    }
     if backend == "fcl":
         from polycheck.fcl_backend import check_fcl
 
-        return check_fcl(
-            pred,
-            plans,
-            times=instants,
-            plan_time_offset=offset,
-            margin=m,
-            confidence=conf,
-            min_probability=minp,
-            probability=probability,
-            clearance=clearance,
-            pairs=pairs,
-            detail=detail,
-            static=static,
-            tol=tolerance,
-            clearance_cap=cap,
-            dt=dt,
-        )
+        return check_fcl(pred, plans, **validated)
     non_native = getattr(pred, "_non_native", None)  # shapes are immutable: decided once per prediction set
     if non_native is None:
         non_native = [a for a, shape in enumerate(pred.shapes) if not is_native(shape)]
@@ -267,25 +267,7 @@ def check(
     if non_native:
         from polycheck.fcl_backend import check_mixed
 
-        return check_mixed(
-            pred,
-            plans,
-            non_native,
-            times=instants,
-            plan_time_offset=offset,
-            margin=m,
-            confidence=conf,
-            min_probability=minp,
-            probability=probability,
-            clearance=clearance,
-            pairs=pairs,
-            detail=detail,
-            static=static,
-            tol=tolerance,
-            clearance_cap=cap,
-            dt=dt,
-            threads=threads,
-        )
+        return check_mixed(pred, plans, non_native, threads=threads, **validated)
     from polycheck.static import static_pieces
 
     pieces, owner = static_pieces(static)
