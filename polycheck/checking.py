@@ -26,6 +26,11 @@ SLAB_SECONDS = 0.5
 PARALLEL_MIN_PAIRS = 20_000
 #: Instants whose collision probability is provably below this count as 0.
 PROBABILITY_FLOOR = 1e-6
+#: Every polynomial mode's (and polynomial plan's) ``|(s, c)|`` must stay at or above this over its checked
+#: interval, unless its shape is a centred disc (whose heading never matters): below it the heading is
+#: (nearly) undefined, and the check refuses the input rather than answer outside its guarantee. Half the
+#: floor :func:`polycheck.fit` keeps on its samples (``(s, c)`` about unit length, as sin and cos).
+HEADING_FLOOR = 5e-3
 
 
 @dataclass
@@ -46,8 +51,9 @@ class CheckResult:
         static_first_time: ``(P, S)`` earliest contact per static obstacle.
         pair_mode_first_time: ``(P, A, M)`` with ``detail=True``, else None.
         pair_mode_probability: ``(P, A, M)`` with ``detail=True`` and ``probability=True``, else None.
-        degenerate_heading_intervals: intervals where an actor's heading was undefined (Bernstein hull of
-            (s, c) containing the origin) and its circumscribed disc was used.
+        degenerate_heading_intervals: slabs and intervals whose Bernstein hull of an actor's (s, c) contains
+            the origin (the heading turns by more than pi there), where the swept bound used the actor's
+            circumscribed disc (contact is still decided on the true shape).
         integrals: number of probability integrals evaluated.
         actor_ids: the prediction's actor ids (``actor`` indexes them).
         timing_ms: wall-clock milliseconds of the phases.
@@ -123,6 +129,7 @@ def _validate(
         if (steps <= 0).any():
             i = int(np.flatnonzero(steps <= 0)[0]) + 1
             raise ValueError(f"times[{i}] = {float(instants[i])!r}: expected strictly increasing instants")
+    _check_heading_floor(pred, plans)
     starts = plans._start + offset
     late = starts > pred.horizon + 1e-9
     if late.any():
@@ -132,6 +139,68 @@ def _validate(
             f"{pred.horizon} s (plan_time_offset = {offset})"
         )
     return instants, offset, m, conf, minp, tolerance, cap
+
+
+def _floor_witness(
+    coef: NDArrayFloat, lo: NDArrayFloat, hi: NDArrayFloat
+) -> tuple[NDArrayFloat, NDArrayFloat]:
+    from polycheck.kernels.motion import heading_floor_witness
+
+    n = coef.shape[0]
+    tau, ratio = np.full(n, np.nan), np.full(n, np.nan)
+    if n:
+        heading_floor_witness(
+            np.ascontiguousarray(coef, dtype=np.float64),
+            np.ascontiguousarray(lo, dtype=np.float64),
+            np.ascontiguousarray(hi, dtype=np.float64),
+            HEADING_FLOOR,
+            tau,
+            ratio,
+        )
+    return tau, ratio
+
+
+def _check_heading_floor(pred: Predictions, plans: EgoPlans) -> None:
+    """Refuse polynomial modes and plans whose heading is (nearly) undefined (:data:`HEADING_FLOOR`).
+
+    Checked once per object (both are immutable): over each mode's validity inside ``[0, T]`` (discs
+    excepted) and each polynomial plan's whole horizon.
+    """
+    from polycheck.shapes import is_rotation_invariant
+
+    if not getattr(pred, "_heading_floor_ok", False):
+        turning = np.array([not is_rotation_invariant(s) for s in pred.shapes], dtype=bool)
+        rows = np.argwhere((pred._kind == 0) & (pred._prob > 0) & turning[:, None])
+        if rows.size:
+            a, m = rows[:, 0], rows[:, 1]
+            T = pred._poly_horizon[a, m]
+            lo = np.maximum(pred._start[a, m], 0.0) / T
+            hi = np.minimum(pred._end[a, m], pred.horizon) / T
+            tau, norm = _floor_witness(pred._mean[a, m], lo, np.maximum(hi, lo))
+            bad = np.flatnonzero(np.isfinite(tau))
+            if bad.size:
+                i = int(bad[0])
+                raise ValueError(
+                    f"pred: actor {int(a[i])} ({pred.ids[int(a[i])]!r}) mode {int(m[i])}: |(s, c)| = "
+                    f"{float(norm[i]):.3g} at t = {float(tau[i] * T[i]):.6g} s, below the heading floor "
+                    f"{HEADING_FLOOR:g} (the heading is undefined there; a disc shape needs none)"
+                )
+        pred._heading_floor_ok = True  # type: ignore[attr-defined]
+    if not getattr(plans, "_heading_floor_ok", False):
+        rows_p = np.flatnonzero(plans._kind == 0)
+        if rows_p.size:
+            zeros, ones = np.zeros(rows_p.size), np.ones(rows_p.size)
+            tau, norm = _floor_witness(plans._mean[rows_p], zeros, ones)
+            bad = np.flatnonzero(np.isfinite(tau))
+            if bad.size:
+                i = int(bad[0])
+                p = int(rows_p[i])
+                raise ValueError(
+                    f"plans: plan {p}: |(s, c)| = {float(norm[i]):.3g} at t = "
+                    f"{float(tau[i] * plans._poly_horizon[p]):.6g} s (plan clock), below the heading floor "
+                    f"{HEADING_FLOOR:g} (the heading is undefined there)"
+                )
+        plans._heading_floor_ok = True  # type: ignore[attr-defined]
 
 
 def check(
@@ -187,11 +256,20 @@ def check(
     - for a true first contact ``t*``, ``first_time ∈ [t* − tol, t*]`` (everything before
       ``first_time`` is proven free; a leaf is reported only with a contact inside it);
     - a leaf whose bounds still touch without a contact at its sample instants is split down to
-      ``tol · 2^-20`` and then reported: a near miss whose true distance is below ``V · tol · 2^-20``
-      (6e-8 m at 60 m/s with the default ``tol``; far below the 10 cm the contract allows).
+      ``tol · 2^-20`` and then reported: a graze whose true distance is below ``V · tol · 2^-21``, ``V`` the
+      leaf's own bound on the relative speed of the two shapes' points (6e-8 m at 120 m/s with the default
+      ``tol``).
 
-    Where an actor's Bernstein hull of (s, c) contains the origin (heading undefined) its circumscribed
-    disc is used and the interval counted in ``degenerate_heading_intervals``.
+    **Where it holds**: finite inputs whose polynomial headings stay defined — ``|(s, c)| >=``
+    :data:`HEADING_FLOOR` over every checked interval, for every polynomial plan and every polynomial mode
+    of an actor that is not a centred disc (a disc's heading never matters, so its (s, c) may even vanish);
+    below the floor the check raises ``ValueError`` naming the actor and mode (or plan). Heading rates are
+    bounded by ``max |c s' - s c'| / min (s^2 + c^2)`` over Bernstein points on pieces refined until the
+    denominator's points are within 4x of each other, so fast turns near the floor are bounded, not
+    skipped; discs contribute no rotation term at all. Where a slab's Bernstein hull of (s, c) contains the
+    origin (the heading is defined but turns by more than pi inside the slab) the swept region uses the
+    shape's circumscribed disc, and the slab is counted in ``degenerate_heading_intervals``; contact is
+    still decided on the true shape.
 
     **Discrete time** (``times`` given): exact separating-axis tests at exactly those instants
     (prediction clock), as the peers do.
@@ -227,10 +305,11 @@ def check(
         threads: at most this many numba threads (None = numba's default, the cores); problems with fewer
             than ``PARALLEL_MIN_PAIRS`` (plan, actor slot) pairs run serially.
         backend: "numba" (default) or "fcl" (python-fcl reference: discrete at ``times``, continuous by
-            conservative advancement).
+            conservative advancement, with the same guarantee).
 
     Raises:
-        ValueError / TypeError: bad arguments (named), a plan starting after the horizon.
+        ValueError / TypeError: bad arguments (named), a plan starting after the horizon, a polynomial
+            heading below :data:`HEADING_FLOOR`.
     """
     import time as _time
 

@@ -13,21 +13,24 @@
 **Speed bound.** Over a dyadic interval ``[i w, (i + 1) w]`` of the horizon, a polynomial trajectory's
 reference-point velocity lies in the convex hull of the Bernstein control points of its velocity
 polynomials, a waypoint trajectory's in the hull of its segment velocities; its heading rate is bounded by
-``max |N| / min Q`` over the Bernstein points of ``N = c s' - s c'`` and ``Q = s^2 + c^2`` (unbounded where
-``min Q <= 0``; waypoints: the segments' yaw rates). A body point ``q`` moves at most ``|omega| |q|`` faster
-than the reference point, so two shapes' points approach at most at
-``V = max_{i,j} |v_e,i - v_s,j| + |omega_e| rho_e + |omega_s| rho_s (+ the confidence growth rate)``, the
-maximum over the two velocity hulls' vertices (the norm is convex). The bounding discs (radius ``rho``
-around the reference points) approach at most at ``V_t = max |v_e,i - v_s,j|`` (+ growth) whatever the
-headings; the step is the larger of ``d / V`` and ``d_disc / V_t``, so an actor whose heading is undefined
-(``min Q <= 0``) is bounded by its circumscribed disc (counted in ``degenerate_heading_intervals``).
+``max |N| / min Q`` over the Bernstein points of ``N = c s' - s c'`` and ``Q = s^2 + c^2``, on pieces of the
+interval split until ``min Q >= max Q / 4`` (so the bound is finite wherever the heading is defined, within
+4x of the true rate; unbounded only where Q nearly vanishes; waypoints: the segments' yaw rates). A body
+point ``q`` moves at most ``|omega| |q|`` faster than the reference point, so two shapes' points approach
+at most at ``V = max_{i,j} |v_e,i - v_s,j| + |omega_e| rho_e + |omega_s| rho_s (+ the confidence growth
+rate)``, the maximum over the two velocity hulls' vertices (the norm is convex); a disc's core radius is 0,
+so its heading rate never enters (whatever it is). The bounding discs (radius ``rho`` around the reference
+points) approach at most at ``V_t = max |v_e,i - v_s,j|`` (+ growth) whatever the headings; the step is the
+larger of ``d / V`` and ``d_disc / V_t``.
 
-**Guarantee** (``tol`` s): everything before the reported ``first_time`` is certified free; a contact
+**Guarantee** (``tol`` s), the same as the numba kernels' for the inputs :func:`polycheck.check` accepts
+(headings above its floor): everything before the reported ``first_time`` is certified free; a contact
 within ``tol`` after an instant ends the search there (a probe at ``t + tol`` once the steps fall below
 ``tol / 8``), so for a true first contact ``t*``: ``first_time ∈ [t* - tol, t*]``. Where the steps fall below
 ``tol · 2^-14`` without contact (a graze), the instant is reported as a near miss: its true distance is below
-``V · tol · 2^-14`` (4 µm at 60 m/s with the default ``tol``). Where even the disc bound cannot advance
-(heading undefined with the discs touching) the instant is reported with the circumscribed-disc semantics.
+``V · tol · 2^-14`` (4 µm at 60 m/s with the default ``tol``). Only where the heading rate is unbounded and
+the discs touch (a disc's heading never matters; other shapes' headings are kept above the floor) is an
+instant reported with the circumscribed-disc semantics.
 
 **Clearance** (continuous): branch and bound over dyadic intervals — an interval's lower bound is
 ``d(mid) - V w / 2`` (or the disc bound), pruned once it cannot beat the best exact value by 1 cm; so the
@@ -89,6 +92,11 @@ MAX_STEPS: Final = 200_000
 INITIAL_WIDTH: Final = 0.5
 #: Clearance accuracy (m) of the continuous branch and bound.
 CLEARANCE_ACCURACY: Final = 0.01
+#: The heading-rate bound of a piece is accepted where min Q >= RATE_RATIO max Q (as the numba kernels).
+RATE_RATIO: Final = 0.25
+#: Most pieces / levels of that refinement before the rate counts as unbounded.
+RATE_PIECES: Final = 512
+RATE_DEPTH: Final = 40
 
 _BINOM_CACHE: dict[int, tuple[NDArrayFloat, NDArrayFloat]] = {}
 
@@ -249,17 +257,36 @@ class _Motion:
         self.cache[key] = result
         return result
 
+    def _rate(self, tau0: float, tau1: float) -> float:
+        """Bound on ``|omega|`` (rad/s) over ``[tau0, tau1]``: ``max |N| / min Q`` over the Bernstein points,
+        on pieces split until ``min Q >= RATE_RATIO max Q`` (inf if :data:`RATE_PIECES` do not suffice,
+        i.e. ``Q`` vanishes or nearly so: the heading is undefined there)."""
+        best = 0.0
+        pieces = 0
+        stack = [(tau0, tau1, 0)]
+        while stack:
+            a, b, level = stack.pop()
+            pieces += 1
+            num = bernstein_points(self.num, a, b)
+            den = bernstein_points(self.den, a, b)
+            qmin, qmax = float(den.min()), float(den.max())
+            if qmin > 0.0 and (qmin >= RATE_RATIO * qmax or level >= RATE_DEPTH):
+                best = max(best, float(np.abs(num).max()) / qmin)
+                continue
+            if level >= RATE_DEPTH or pieces + len(stack) >= RATE_PIECES:
+                return math.inf
+            m = 0.5 * (a + b)
+            stack.append((m, b, level + 1))
+            stack.append((a, m, level + 1))
+        return best
+
     def _bound(self, lo: float, hi: float) -> tuple[NDArrayFloat, float]:
         if self.poly:
             tau0, tau1 = (lo - self.t0) / self.T, (hi - self.t0) / self.T
             vel = bernstein_points(self.vel, tau0, tau1).T  # (k, 2)
-            num = bernstein_points(self.num, tau0, tau1)
-            den = bernstein_points(self.den, tau0, tau1)
-            if not np.any(num):
+            if not np.any(self.num):
                 return vel, 0.0
-            qmin = float(den.min())
-            omega = float(np.abs(num).max()) / qmin if qmin > 0.0 else math.inf
-            return vel, omega
+            return vel, self._rate(tau0, tau1)
         if self.times.shape[0] == 1:
             return np.zeros((1, 2)), 0.0
         k = self.times.shape[0]
@@ -576,8 +603,14 @@ class _Pair:
         rate = 0.0
         if slot.scales is not None:
             rate, _ = slot.scales.bound(level, index)
-        bounded = math.isfinite(ws) and math.isfinite(we)
-        v_all = dv + we * self.ego.rho + ws * slot.spin_radius + rate if bounded else math.inf
+        # rotation moves no point of a shape faster than |omega| times its core radius: nothing for a disc
+        # (spin radius 0), whatever the rate; never 0 * inf
+        spin_e = 0.0 if self.ego.rho == 0.0 or we == 0.0 else we * self.ego.rho
+        spin_s = 0.0 if slot.spin_radius == 0.0 or ws == 0.0 else ws * slot.spin_radius
+        v_all = dv + spin_e + spin_s + rate
+        bounded = math.isfinite(v_all)
+        if not bounded:
+            v_all = math.inf
         # the discs turn into themselves: only the reference points (and the confidence growth) move them
         v_disc = dv + rate
         return v_all, v_disc, bounded

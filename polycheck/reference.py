@@ -249,10 +249,63 @@ def _place(core: NDArrayFloat, pose: NDArrayFloat) -> NDArrayFloat:
     return np.stack([x, y], axis=-1)
 
 
-def _shape_separation(
-    ego: NDArrayFloat, shape: Shape, pose: NDArrayFloat, defined: NDArrayBool
+def _rect_corners(centre: NDArrayFloat, rect: NDArrayFloat) -> NDArrayFloat:
+    """``(n, 4, 2)`` corners of rectangles ``rect (n, 4) = (qx, qy, cos, sin)`` (half sides along the frame)
+    centred at ``centre (n, 2)``, counter-clockwise."""
+    qx, qy, c, s = rect[:, 0, None], rect[:, 1, None], rect[:, 2, None], rect[:, 3, None]
+    sx, sy = _CORNER_SIGNS[:, 0], _CORNER_SIGNS[:, 1]
+    x = centre[:, 0, None] + sx * qx * c - sy * qy * s
+    y = centre[:, 1, None] + sx * qx * s + sy * qy * c
+    return np.stack([x, y], axis=-1)
+
+
+def _grown_separation(
+    ego: NDArrayFloat, core: NDArrayFloat, radius: float, rect: NDArrayFloat
 ) -> NDArrayFloat:
-    """Exact signed separation (numpy) of ego boxes ``(n, 4, 2)`` and a shape at poses ``(n, 3)``."""
+    """Signed separation of ego boxes ``(n, 4, 2)`` and ``(placed core ⊕ rect) ⊕ disc(radius)``.
+
+    ``core (n, k, 2)`` is the placed convex core (k = 1: a point). The Minkowski sum's edge normals are
+    those of the core and of the rectangle, and its projection on any axis is the sum of theirs, so a
+    separating-axis test over the normals of the ego, the core and the rectangle decides overlap exactly
+    (the largest gap, minus the penetration depth when negative); a positive separation is the shapely
+    distance to the convex hull of the sums.
+    """
+    import shapely
+
+    n, k = core.shape[:2]
+    sums = (core[:, :, None, :] + (_rect_corners(np.zeros((n, 2)), rect))[:, None, :, :]).reshape(n, 4 * k, 2)
+    axes = [_edge_normals(ego)[0], _edge_normals(_rect_corners(np.zeros((n, 2)), rect))[0]]
+    if k >= 3:
+        axes.append(_edge_normals(core)[0])
+    normals = np.concatenate(axes, axis=1)  # (n, m, 2)
+    pe = np.einsum("nmk,nvk->nmv", normals, ego)
+    ps = np.einsum("nmk,nvk->nmv", normals, sums)
+    gap = np.maximum(ps.min(axis=-1) - pe.max(axis=-1), pe.min(axis=-1) - ps.max(axis=-1)).max(axis=-1)
+    out = gap - radius
+    apart = gap > 0.0
+    if apart.any():
+        hulls = shapely.convex_hull(shapely.multipoints(sums[apart]))
+        out[apart] = shapely.distance(shapely.polygons(ego[apart]), hulls) - radius
+    return np.asarray(out)
+
+
+def _shape_separation(
+    ego: NDArrayFloat,
+    shape: Shape,
+    pose: NDArrayFloat,
+    defined: NDArrayBool,
+    rect: NDArrayFloat | None = None,
+) -> NDArrayFloat:
+    """Exact signed separation (numpy) of ego boxes ``(n, 4, 2)`` and a shape at poses ``(n, 3)``, grown by
+    the confidence rectangles ``rect (n, 4)`` when given (see :func:`_grown_separation`)."""
+    if rect is not None:
+        sep = np.full(ego.shape[0], np.inf)
+        for core, radius in _pieces(shape):
+            sep = np.minimum(sep, _grown_separation(ego, _place(core, pose), radius, rect))
+        if not defined.all():
+            disc = _grown_separation(ego, pose[:, None, :2], bounding_radius(shape), rect)
+            sep = np.where(defined, sep, disc)
+        return sep
     sep = np.full(ego.shape[0], np.inf)
     for core, radius in _pieces(shape):
         verts = _place(core, pose)
@@ -340,6 +393,7 @@ def separation(
     static: Any = None,
     margin: float = 0.0,
     plan_time_offset: float = 0.0,
+    confidence: float | None = None,
 ) -> NDArrayFloat:
     """Signed separation (m) of a plan's box and one slot's shape (or a static polygon), minus ``2 margin``.
 
@@ -353,6 +407,7 @@ def separation(
         static: the static polygon when ``actor`` is None.
         margin: metres each shape is grown by.
         plan_time_offset: plan clock minus prediction clock (s).
+        confidence: alpha of the confidence region the actor's footprint is grown by (None: off).
 
     Returns:
         ``(n,)`` metres: <= 0 means contact (touching counts). Actor shapes: exact (numpy SAT, penetration
@@ -366,7 +421,35 @@ def separation(
             raise ValueError("separation: give an actor index or a static polygon")
         return _static_separation(ego, static) - 2.0 * margin
     pose, defined = slot_pose(pred, actor, mode, times)
-    return _shape_separation(ego, pred.shapes[actor], pose, defined) - 2.0 * margin
+    rect = confidence_rect(pred, actor, mode, times, confidence)
+    return _shape_separation(ego, pred.shapes[actor], pose, defined, rect) - 2.0 * margin
+
+
+def confidence_rect(
+    pred: Predictions, actor: int, mode: int, t: ArrayLike, confidence: float | None
+) -> NDArrayFloat | None:
+    """``(n, 4)`` confidence rectangles ``(q_x, q_y, cos, sin)`` of a slot at ``t``: half sides
+    ``q = -b(t) ln(1 - confidence)`` along the actor's scale frame; None without ``confidence``."""
+    if confidence is None:
+        return None
+    times = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    kappa = -math.log1p(-float(confidence))
+    if pred.kind[actor, mode] == WAYPOINTS:
+        k = int(pred._wp_count[actor, mode])
+        if pred._wp_scales is None:
+            raise ValueError(f"slot ({actor}, {mode}) has no scales")
+        wt = pred._wp_times[actor, mode, :k]
+        b = np.stack([np.interp(times, wt, pred._wp_scales[actor, mode, :k, c]) for c in range(2)], axis=-1)
+    else:
+        traj = pred.trajectory(actor, mode)
+        if traj.log_scale is None:
+            raise ValueError(f"slot ({actor}, {mode}) has no scales")
+        b = np.asarray(traj.scale(times))[:, :2]
+    phi = float(pred.scale_frame[actor])
+    out = np.empty((times.shape[0], 4))
+    out[:, :2] = kappa * b
+    out[:, 2], out[:, 3] = math.cos(phi), math.sin(phi)
+    return out
 
 
 # -- dense sampling -------------------------------------------------------------------------------------
@@ -615,8 +698,10 @@ def _disc_bounds(
     margin: float,
     plan_time_offset: float,
     static: Any = None,
+    confidence: float | None = None,
 ) -> tuple[NDArrayFloat, NDArrayFloat]:
-    """``(lower, upper)`` bounds ``(n,)`` on :func:`separation` from the bounding discs of the two shapes."""
+    """``(lower, upper)`` bounds ``(n,)`` on :func:`separation` from the bounding discs of the two shapes
+    (the actor's grown by its confidence rectangle's half diagonal)."""
     ego = plan_box_corners(plans, plan, t, plan_time_offset).mean(axis=1)
     if actor is None:
         tris = static_triangles(static)
@@ -629,8 +714,12 @@ def _disc_bounds(
         return centre - reach - 2.0 * margin, centre + reach - 2.0 * margin
     pose, _ = slot_pose(pred, actor, mode, t)
     centre = np.hypot(ego[:, 0] - pose[:, 0], ego[:, 1] - pose[:, 1])
-    reach = 0.5 * float(np.hypot(*plans.extent[plan])) + bounding_radius(pred.shapes[actor])
-    return centre - reach - 2.0 * margin, centre + reach - 2.0 * margin
+    grow: NDArrayFloat = np.full(centre.shape, 0.5 * float(np.hypot(*plans.extent[plan])))
+    grow += bounding_radius(pred.shapes[actor])
+    rect = confidence_rect(pred, actor, mode, t, confidence)
+    if rect is not None:
+        grow += np.hypot(rect[:, 0], rect[:, 1])
+    return centre - grow - 2.0 * margin, centre + grow - 2.0 * margin
 
 
 def _separation_function(
@@ -642,10 +731,20 @@ def _separation_function(
     static: Any,
     margin: float,
     plan_time_offset: float,
+    confidence: float | None = None,
 ) -> Callable[[NDArrayFloat], NDArrayFloat]:
     def f(t: NDArrayFloat) -> NDArrayFloat:
         return separation(
-            pred, plans, plan, t, actor, mode, static=static, margin=margin, plan_time_offset=plan_time_offset
+            pred,
+            plans,
+            plan,
+            t,
+            actor,
+            mode,
+            static=static,
+            margin=margin,
+            plan_time_offset=plan_time_offset,
+            confidence=confidence,
         )
 
     return f
@@ -665,14 +764,16 @@ def true_first_contact(
     t_to: float | None = None,
     rate_hz: float = REFERENCE_RATE_HZ,
     resolution: float = BISECTION_S,
+    confidence: float | None = None,
 ) -> float:
     """First contact (s) of one pair: the first sampled sign change of :func:`separation`, bisected.
 
     The pair's checked interval (optionally clipped to ``[t_from, t_to]``) is sampled at ``rate_hz``; the
     first sample with separation <= 0 is located, and the sign change between it and the previous sample
-    bisected until the bracket is shorter than ``resolution``. Returns the bracket's right end (a contact
-    instant), the interval start if the pair is in contact there, NaN if no sample is in contact (a contact
-    shorter than the sampling step can be missed: the sampling, not the bisection, limits the reference).
+    narrowed (31 samples a round) until the bracket is shorter than ``resolution``. Returns the bracket's
+    right end (a contact instant), the interval start if the pair is in contact there, NaN if no sample is
+    in contact (a contact shorter than the sampling step can be missed: the sampling, not the bisection,
+    limits the reference).
 
     Args:
         pred: the predictions.
@@ -687,6 +788,7 @@ def true_first_contact(
         t_to: optional end (s) clipping the interval.
         rate_hz: sampling rate.
         resolution: bisection bracket (s).
+        confidence: grow the actor by its confidence region (alpha; None: off).
     """
     interval = pair_interval(pred, plans, plan, actor, mode, plan_time_offset)
     if interval is None:
@@ -698,11 +800,13 @@ def true_first_contact(
         b = min(b, t_to)
     if a > b:
         return math.nan
-    f = _separation_function(pred, plans, plan, actor, mode, static, margin, plan_time_offset)
+    f = _separation_function(pred, plans, plan, actor, mode, static, margin, plan_time_offset, confidence)
     grid = _grid(a, b, rate_hz)
     candidates = np.arange(grid.shape[0])
     if actor is not None or static is not None:  # bounding discs first: a contact needs them to meet
-        lb, _ = _disc_bounds(pred, plans, plan, actor, mode, grid, margin, plan_time_offset, static)
+        lb, _ = _disc_bounds(
+            pred, plans, plan, actor, mode, grid, margin, plan_time_offset, static, confidence
+        )
         candidates = np.flatnonzero(lb <= 0.0)
     if candidates.size == 0:
         return math.nan
@@ -715,12 +819,14 @@ def true_first_contact(
     if i == 0:
         return float(grid[0])
     lo, hi = float(grid[i - 1]), float(grid[i])
-    while hi - lo > resolution:
-        mid = 0.5 * (lo + hi)
-        if float(f(np.array([mid]))[0]) <= 0.0:
-            hi = mid
+    while hi - lo > resolution:  # 31 samples per round: the first in contact ends the new bracket
+        pts = np.linspace(lo, hi, 33)
+        inside = np.flatnonzero(f(pts[1:-1]) <= 0.0)
+        if inside.size:
+            k = int(inside[0]) + 1
+            lo, hi = float(pts[k - 1]), float(pts[k])
         else:
-            lo = mid
+            lo = float(pts[-2])
     return hi
 
 
@@ -737,6 +843,7 @@ def true_min_distance(
     margin: float = 0.0,
     plan_time_offset: float = 0.0,
     rate_hz: float = REFERENCE_RATE_HZ,
+    confidence: float | None = None,
 ) -> tuple[float, float]:
     """Minimum of :func:`separation` over ``[t_from, t_to]`` ∩ the pair's interval: ``(value m, at s)``.
 
@@ -750,14 +857,16 @@ def true_min_distance(
     a, b = max(interval[0], t_from), min(interval[1], t_to)
     if a > b:
         return math.inf, math.nan
-    f = _separation_function(pred, plans, plan, actor, mode, static, margin, plan_time_offset)
+    f = _separation_function(pred, plans, plan, actor, mode, static, margin, plan_time_offset, confidence)
     grid = _grid(a, b, rate_hz)
     if grid.shape[0] < 3 and b > a:
         grid = np.linspace(a, b, 3)
     if actor is None and static is None:
         values = f(grid)
     else:  # exact separations only where the bounding discs could beat the best upper bound
-        lb, ub = _disc_bounds(pred, plans, plan, actor, mode, grid, margin, plan_time_offset, static)
+        lb, ub = _disc_bounds(
+            pred, plans, plan, actor, mode, grid, margin, plan_time_offset, static, confidence
+        )
         values = lb.copy()
         idx = np.flatnonzero(lb <= float(ub.min()))
         values[idx] = f(grid[idx])
@@ -1096,11 +1205,11 @@ def _heading_poly(rng: np.random.Generator, heading: str, degree: int) -> NDArra
         for j in range(n + 1):  # (1 + i k tau)^n
             coef[j] = math.comb(n, j) * (1j * k) ** j
     elif heading == "near_origin":
-        eps = float(rng.choice([0.0, 1e-12, 1e-9, 1e-6, 1e-3, 0.05]))
+        eps = float(rng.choice([6e-3, 1e-2, 2e-2, 0.05]))  # above the check's heading floor
         tau0 = rng.uniform(0.1, 0.9)
         beta = rng.uniform(-1.0, 1.0)
-        # z(tau) = i eps + (1 + i beta)(tau - tau0): |z| >= eps, closest at tau0
-        coef[0] = 1j * eps - (1 + 1j * beta) * tau0
+        # z(tau) = i eps sqrt(1 + beta^2) + (1 + i beta)(tau - tau0): |z| >= eps (the line's distance from 0)
+        coef[0] = 1j * eps * math.hypot(1.0, beta) - (1 + 1j * beta) * tau0
         coef[1] = 1 + 1j * beta
     else:
         omega = rng.uniform(-1.5, 1.5)
@@ -1144,7 +1253,7 @@ def random_scene(
         shapes: "box", "circle", "polygon", "large_polygon" (> 16 vertices), "compound" or "mixed".
         sizes: "normal", "tiny", "huge" or "mixed".
         heading: "smooth", "fast_spin" (polynomial (s, c) turning up to ~4 rad/s·T) or "near_origin" ((s, c)
-            passing within 0..0.05 of the origin, heading flipping by pi).
+            passing within 6e-3..0.05 of the origin, above the check's heading floor; heading flipping by pi).
         short_plans: waypoint plans ending before the horizon (NaN padding and ``end_time``).
         single_waypoint: the first waypoint plan has one waypoint.
         scales: give Laplace scales (for confidence / probability).

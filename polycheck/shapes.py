@@ -153,6 +153,12 @@ def extent_of(shape: Shape) -> NDArrayFloat:
     return np.array([np.ptp(pts[:, 0]) + 2 * radius, np.ptp(pts[:, 1]) + 2 * radius])
 
 
+def is_rotation_invariant(shape: Shape) -> bool:
+    """Whether turning the shape about its reference point leaves it unchanged (discs centred on it):
+    its heading then never matters."""
+    return all(len(core) == 1 and not np.any(core) for core, _ in shape.pieces())
+
+
 def is_native(shape: Shape) -> bool:
     """Whether the numba kernel checks this shape itself (every piece has <= 16 vertices)."""
     return all(len(core) <= MAX_NATIVE_VERTICES for core, _ in shape.pieces())

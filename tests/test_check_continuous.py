@@ -176,24 +176,34 @@ def test_rounded_boxes_with_margin_past_a_corner() -> None:
         assert not res.collides[0], (degrees, res.first_time[0], truth)
 
 
-def test_undefined_heading_is_counted_never_raised() -> None:
-    """(s, c) passing through the origin at t = 1 s: counted in degenerate_heading_intervals, no exception."""
+def test_undefined_heading_is_refused_unless_the_shape_is_a_disc() -> None:
+    """(s, c) through the origin at t = 1 s: a box's heading is undefined there, so the check refuses it
+    (naming the actor and mode); a disc needs no heading and is checked, its contact found."""
     plans = EgoPlans.from_waypoints([0.0, 2.0], [[[-10.0, 0.0, 0.0], [10.0, 0.0, 0.0]]], [4.0, 2.0])
-    cases = {"crossing": (0.0, 5.0), "beside": (3.3, 0.0)}  # y offset, x speed of the actor
-    for name, (y, speed) in cases.items():
-        mean = np.zeros((1, 1, 4, 2))
-        mean[0, 0, 0] = [-speed * 1.0, speed * 2.0]
-        mean[0, 0, 1, 0] = y
-        mean[0, 0, 2] = [-0.5 * 0.3, 0.3]  # s = 0.3 (tau - 1/2)
-        mean[0, 0, 3] = [-0.5, 1.0]  # c = tau - 1/2: both vanish at t = 1 s
-        pred = Predictions(mean, [[1.0]], [[4.5, 2.0]], 2.0)
-        res = check(pred, plans, detail=True)
-        assert res.degenerate_heading_intervals > 0, name
-        counts = assert_against_truth(pred, plans, res)
-        if name == "crossing":
-            assert res.collides[0] and counts["contacts"] == 1
-        elif res.collides[0]:  # only the circumscribed disc at the undefined instant may touch
-            assert abs(res.first_time[0] - 1.0) <= 1e-3
+    mean = np.zeros((1, 1, 4, 2))
+    mean[0, 0, 0] = [-5.0, 10.0]  # crossing x = 0 at t = 1 s, the ego's centre passing there too
+    mean[0, 0, 2] = [-0.5 * 0.3, 0.3]  # s = 0.3 (tau - 1/2)
+    mean[0, 0, 3] = [-0.5, 1.0]  # c = tau - 1/2: both vanish at t = 1 s
+    box = Predictions(mean, [[1.0]], [[4.5, 2.0]], 2.0)
+    with pytest.raises(ValueError, match=r"pred: actor 0 \('0'\) mode 0: \|\(s, c\)\| = .* heading floor"):
+        check(box, plans)
+    with pytest.raises(ValueError, match="heading floor"):
+        check(box, plans, times=[0.5, 1.0])  # discrete mode takes the same inputs
+    disc = Predictions(mean, [[1.0]], [[1.0, 1.0]], 2.0, shapes=[Circle(0.5)])
+    res = check(disc, plans, detail=True)
+    counts = assert_against_truth(disc, plans, res)
+    assert res.collides[0] and counts["contacts"] == 1
+
+
+def test_polynomial_plan_below_the_heading_floor_is_refused() -> None:
+    mean = np.zeros((2, 4, 2))
+    mean[:, 0, 1] = 10.0
+    mean[:, 3, 0] = 1.0
+    mean[1, 3] = [-0.5, 1.0]  # plan 1: c = tau - 1/2 and s = 0: heading undefined at tau = 1/2
+    plans = EgoPlans.from_polynomials(mean, 2.0, [4.0, 2.0])
+    pred = Predictions(np.zeros((1, 1, 4, 1)) + [[[[50.0], [0.0], [0.0], [1.0]]]], [[1.0]], [[4.0, 2.0]], 2.0)
+    with pytest.raises(ValueError, match=r"plans: plan 1: \|\(s, c\)\| = .* at t = 1 s .*heading floor"):
+        check(pred, plans)
 
 
 # -- S1 ---------------------------------------------------------------------------------------------------

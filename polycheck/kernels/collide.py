@@ -59,6 +59,8 @@ from polycheck.kernels.motion import (
     mover_pose,
     path_box,
     relative_speed_bound,
+    safe_step,
+    spin_speed,
     to_bernstein,
     waypoint_segment,
 )
@@ -66,6 +68,8 @@ from polycheck.kernels.motion import (
 INF = math.inf
 MAX_POLY = 64  # vertices of a placed piece, incl. a confidence rectangle
 STACK = 256
+#: Branch-and-bound nodes the clearance may spend per (plan, slot, slab) before it settles for a lower bound.
+CLEARANCE_NODES = 4096
 
 
 @njit(cache=True, nogil=True)
@@ -307,14 +311,16 @@ def clearance_at(
 
 
 @njit(cache=True, nogil=True)
-def interval_gap(scene, p: int, j: int, a: float, b: float, margin: float, buf) -> tuple[float, bool]:  # type: ignore[no-untyped-def]  # pragma: no cover
+def interval_gap(scene, p: int, j: int, a: float, b: float, margin: float, buf) -> tuple[float, bool, float]:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Separation of the regions plan p and slot j sweep over [a, b] minus ``2 margin`` (> 0: no contact
-    anywhere in the interval), and whether the slot's heading was undefined somewhere."""
+    anywhere in the interval), whether the slot's heading was undefined somewhere, and a bound (m/s) on
+    how fast the clearance can shrink over [a, b] (:func:`pair_speed` of the interval's own bounds)."""
     work, be, bs, rect = buf[0], buf[1], buf[2], buf[3]
     mover_bound(scene[0], scene[1], scene[2], scene[3], p, a, b, work, be, buf[12], -1)
     defined = mover_bound(scene[8], scene[9], scene[10], scene[11], j, a, b, work, bs, buf[12], -1)
-    conf_bound(scene, j, a, b, work, rect)
+    rate = conf_bound(scene, j, a, b, work, rect)
     act = scene[12][j]
+    speed = pair_speed(be, bs, scene[5][p], scene[30][act], rate)
     gap = bound_gap(
         be,
         scene[4][p],
@@ -329,7 +335,16 @@ def interval_gap(scene, p: int, j: int, a: float, b: float, margin: float, buf) 
         scene[30][act],
         rect,
     )
-    return gap - 2.0 * margin, not defined
+    return gap - 2.0 * margin, not defined, speed
+
+
+@njit(cache=True, nogil=True, inline="always")
+def pair_speed(be: NDArrayFloat, bs: NDArrayFloat, rho_e: float, rho_s: float, rate: float) -> float:
+    """Bound (m/s) on how fast any point of the ego (within ``rho_e`` of its reference point) and of the
+    slot's shape (core within ``rho_s``) approach each other under the bounds ``be``/``bs``, plus the
+    confidence growth ``rate``: the clearance cannot shrink faster. inf if a heading rate is unbounded
+    (only where that shape's core has extent: rotation does not move a disc)."""
+    return relative_speed_bound(be, bs) + spin_speed(be[12], rho_e) + spin_speed(bs[12], rho_s) + rate
 
 
 @njit(cache=True, nogil=True)
@@ -339,12 +354,16 @@ def _subdivide(
     """Earliest contact in [a, b] by bisection: ``(time or inf, degenerate intervals)``.
 
     An interval is free when the regions the two shapes sweep over it are separated, or when the exact
-    clearance c at its middle exceeds ``speed * width / 2`` (``speed`` bounds how fast the clearance can
-    shrink; this settles rounded shapes near corners, which the swept boxes' axes cannot separate). A leaf
-    no longer than ``tol`` is tested exactly at its start, middle and end; contact there reports the leaf
-    start (everything before it is certified free, and a contact lies within ``tol`` after it). A leaf
-    without such contact is split further, down to ``tol_min``, and reported as a near miss: its clearance
-    is then below ``speed * tol_min / 2``.
+    clearance c at its middle exceeds ``V * width / 2``, V bounding how fast the clearance can shrink
+    (the smaller of ``speed``, valid over [a, b], and the interval's own bound, which tightens as it
+    shrinks; this settles rounded shapes near corners and polygons whose edge normals the swept boxes'
+    axes do not include). A leaf no longer than ``tol`` is tested exactly at its start, middle and end;
+    contact there reports the leaf start (everything before it is certified free, and a contact lies
+    within ``tol`` after it). A leaf without such contact is split further, down to ``tol_min``, and
+    reported as a near miss: its clearance is then at most ``V * tol_min / 2`` with the leaf's own V (a
+    leaf is reported without that bound only where V is unbounded, which the check's heading floor
+    excludes). A stack overflow (never at the depths ``tol_min`` allows) reports the interval start: a
+    contact is never missed.
     """
     lo_stack, hi_stack = buf[8], buf[9]
     top = 0
@@ -355,15 +374,16 @@ def _subdivide(
         lo = lo_stack[top]
         hi = hi_stack[top]
         top -= 1
-        gap, degen = interval_gap(scene, p, j, lo, hi, margin, buf)
+        gap, degen, local = interval_gap(scene, p, j, lo, hi, margin, buf)
         if degen:
             degenerate += 1
         if gap > 0.0:
             continue
         width = hi - lo
-        if speed < INF:
+        v = min(speed, local)
+        if v < INF:
             value, contact, _ = clearance_at(scene, p, j, 0.5 * (lo + hi), margin, True, buf)
-            if value - speed * 0.5 * width > 0.0:
+            if value - v * 0.5 * width > 0.0:
                 continue
         if width <= tol:
             for k in range(3):
@@ -373,6 +393,8 @@ def _subdivide(
                     return lo, degenerate
             if width <= tol_min or top + 2 >= lo_stack.shape[0]:
                 return lo, degenerate
+        elif top + 2 >= lo_stack.shape[0]:
+            return lo, degenerate
         mid = 0.5 * (lo + hi)
         top += 1
         lo_stack[top] = mid
@@ -391,8 +413,12 @@ def _advance(
 
     Per piece, the best separating axis e at t (fixed in the world from then on) gives a gap g that
     lower-bounds the distance; it can shrink no faster than the largest closing velocity along e allowed
-    by the velocity boxes of ``be`` / ``bs``, plus each shape's heading-rate bound times its bounding radius,
-    plus the confidence growth ``rate``. So no contact happens within ``(g - threshold) / V_e``.
+    by the velocity boxes of ``be`` / ``bs``, plus each shape's heading-rate bound times its core radius
+    (0 for a disc, whatever the rate), plus the confidence growth ``rate``. So no contact happens within
+    ``(g - threshold) / V_e``. Where the slot's heading is undefined at t, or its heading rate unbounded
+    over the slab, the slot is bounded by its circumscribed disc (which no rotation moves) for the step;
+    contact is still decided on the true shape where the heading is defined. A step of 0 means no
+    progress could be certified (the caller refines).
     """
     ecore, erho = scene[4], scene[5]
     ep, sp, rect = buf[11], buf[4], buf[3]
@@ -404,9 +430,11 @@ def _advance(
         rect[0] = 0.0
         rect[1] = 0.0
     act = scene[12][j]
-    spin = be[12] * erho[p] + bs[12] * scene[30][act] + rate
+    spin_e = spin_speed(be[12], erho[p])
+    spin_s = spin_speed(bs[12], scene[30][act])
+    spin = spin_e + spin_s + rate
     abox = scene[31]
-    if ok and abox[act, 0] > 0.0 and rect[0] == 0.0 and rect[1] == 0.0 and margin == 0.0:
+    if ok and spin < INF and abox[act, 0] > 0.0 and rect[0] == 0.0 and rect[1] == 0.0 and margin == 0.0:
         off = 0.5 * (ecore[p, 0, 0] + ecore[p, 1, 0])
         gap, ex, ey = box_gap(
             ep[0] + ep[2] * off,
@@ -427,44 +455,47 @@ def _advance(
         closing = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
             (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
         )
-        speed = max(closing, 0.0) + spin
-        return (gap / speed if speed > 0.0 else INF), False, False
+        return safe_step(gap, max(closing, 0.0) + spin), False, False
     pstart, vstart, prad, verts, arho = scene[16], scene[17], scene[18], scene[19], scene[20]
     poly_e, poly_s, poly_t = buf[5], buf[6], buf[7]
     place(ecore[p], 4, ep[0], ep[1], ep[2], ep[3], poly_e)
-    if not ok:
-        poly_s[0, 0] = sp[0]
-        poly_s[0, 1] = sp[1]
-        n = _grow_by_rect(poly_s, 1, rect, poly_t)
-        d = polygon_distance(poly_e, 4, poly_s, n) - arho[act] - 2.0 * margin
-        if d <= 0.0:
-            return 0.0, True, True
-        speed = relative_speed_bound(be, bs) + spin
-        return (d / speed if speed > 0.0 else INF), False, True
-    step = INF
-    for q in range(pstart[act], pstart[act + 1]):
-        n = vstart[q + 1] - vstart[q]
-        place(verts[vstart[q] :], n, sp[0], sp[1], sp[2], sp[3], poly_s)
-        n = _grow_by_rect(poly_s, n, rect, poly_t)
-        threshold = prad[q] + 2.0 * margin
-        gap, ex, ey = sat_best_axis(poly_e, 4, poly_s, n)
-        if gap <= threshold:
-            if threshold == 0.0 and n >= 3:
+    if ok and spin_s < INF:
+        step = INF
+        for q in range(pstart[act], pstart[act + 1]):
+            n = vstart[q + 1] - vstart[q]
+            place(verts[vstart[q] :], n, sp[0], sp[1], sp[2], sp[3], poly_s)
+            n = _grow_by_rect(poly_s, n, rect, poly_t)
+            threshold = prad[q] + 2.0 * margin
+            gap, ex, ey = sat_best_axis(poly_e, 4, poly_s, n)
+            if gap <= threshold:
+                if threshold == 0.0 and n >= 3:
+                    return 0.0, True, False
+                d = polygon_distance(poly_e, 4, poly_s, n)
+                if d <= threshold:
+                    return 0.0, True, False
+                # apart, but the axis gap is no use: advance isotropically on the true distance
+                step = min(step, safe_step(d - threshold, relative_speed_bound(be, bs) + spin))
+                continue
+            closing = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
+                (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
+            )
+            step = min(step, safe_step(gap - threshold, max(closing, 0.0) + spin))
+        return step, False, False
+    if ok:  # the heading rate is unbounded: contact on the true shape, the step on the disc
+        for q in range(pstart[act], pstart[act + 1]):
+            n = vstart[q + 1] - vstart[q]
+            place(verts[vstart[q] :], n, sp[0], sp[1], sp[2], sp[3], poly_s)
+            n = _grow_by_rect(poly_s, n, rect, poly_t)
+            if polygon_distance(poly_e, 4, poly_s, n) <= prad[q] + 2.0 * margin:
                 return 0.0, True, False
-            d = polygon_distance(poly_e, 4, poly_s, n)
-            if d <= threshold:
-                return 0.0, True, False
-            # apart, but the axis gap is no use: advance isotropically on the true distance
-            speed = relative_speed_bound(be, bs) + spin
-            step = min(step, (d - threshold) / speed if speed > 0.0 else INF)
-            continue
-        closing = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
-            (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
-        )
-        speed = max(closing, 0.0) + spin
-        if speed > 0.0:
-            step = min(step, (gap - threshold) / speed)
-    return step, False, False
+    # the circumscribed disc: no rotation of the slot moves it
+    poly_s[0, 0] = sp[0]
+    poly_s[0, 1] = sp[1]
+    n = _grow_by_rect(poly_s, 1, rect, poly_t)
+    d = polygon_distance(poly_e, 4, poly_s, n) - arho[act] - 2.0 * margin
+    if d <= 0.0:  # contact under the disc semantics where the heading is undefined; else no progress
+        return 0.0, not ok, not ok
+    return safe_step(d, relative_speed_bound(be, bs) + spin_e + rate), False, not ok
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -516,8 +547,8 @@ def _advance_box(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     closing = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
         (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
     )
-    speed = max(closing, 0.0) + be[12] * erho[p] + bs[12] * acrho[act]
-    return (gap / speed if speed > 0.0 else INF), False, False
+    speed = max(closing, 0.0) + spin_speed(be[12], erho[p]) + spin_speed(bs[12], acrho[act])
+    return safe_step(gap, speed), False, False
 
 
 @njit(cache=True, nogil=True)
@@ -683,11 +714,10 @@ def _first_contact(
         t += step
         if t > b:
             return INF, degenerate
-    speed = INF
-    if be[7] < 0.5 and bs[7] < 0.5:  # the isotropic bound on how fast the clearance can shrink
-        speed = relative_speed_bound(be, bs) + be[12] * scene[5][p] + bs[12] * scene[30][scene[12][j]] + rate
-        if not speed < INF:
-            speed = INF
+    # the isotropic bound on how fast the clearance can shrink over the slab (inf if unbounded)
+    speed = pair_speed(be, bs, scene[5][p], scene[30][scene[12][j]], rate)
+    if not speed < INF:
+        speed = INF
     hit, degen_sub = _subdivide(scene, p, j, t, b, margin, tol, tol_min, speed, buf)
     return hit, degenerate + degen_sub
 
@@ -1283,6 +1313,7 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
     ep, sp = buf[11], buf[4]
     lo_stack = np.empty(STACK)
     hi_stack = np.empty(STACK)
+    lb_stack = np.empty(STACK)
     n_cand_max = n_slabs * n_slots
     cand_k = np.empty(n_cand_max, dtype=np.int64)
     cand_j = np.empty(n_cand_max, dtype=np.int64)
@@ -1311,6 +1342,7 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
                     n_cand += 1
         ranked = np.argsort(cand_lb[:n_cand])
         best = cap
+        unresolved = INF
         for r in range(n_cand):
             c = ranked[r]
             if cand_lb[c] >= best - 0.01:
@@ -1341,58 +1373,83 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
             b = min(edges[k + 1], eend[p], send[j])
             if a > b:
                 continue
-            speed = INF
-            if sbound[j, k, 7] < 0.5 and ebound[p, k, 7] < 0.5:
-                speed = (
-                    relative_speed_bound(ebound[p, k], sbound[j, k])
-                    + ebound[p, k, 12] * erho[p]
-                    + sbound[j, k, 12] * acrho[act]
-                    + srate[j, k]
-                )
+            # how fast the clearance can shrink over the slab (inf if a heading rate is unbounded)
+            speed = pair_speed(ebound[p, k], sbound[j, k], erho[p], acrho[act], srate[j, k])
+            be = ebound[p, k]
+            bs = sbound[j, k]
+            # where rotation dominates the slab's speed bound (a fast turn), the sub-intervals' own bounds
+            # are much tighter than the slab's: use them too (elsewhere they cost more than they prune)
+            turning = not speed < INF or 2.0 * relative_speed_bound(be, bs) < speed
             top = 0
             lo_stack[0] = a
             hi_stack[0] = b
+            lb_stack[0] = lower
+            nodes = 0
             while top >= 0:
                 lo = lo_stack[top]
                 hi = hi_stack[top]
+                inherited = lb_stack[top]
                 top -= 1
+                if inherited >= best - 0.01:
+                    continue
+                nodes += 1
+                if nodes > CLEARANCE_NODES:  # the budget is spent: keep the node's proven lower bound
+                    unresolved = min(unresolved, inherited)
+                    continue
                 mid = 0.5 * (lo + hi)
+                half = 0.5 * (hi - lo)
                 value = -1.0
                 axis_low = -INF
                 if plain and abox[act, 0] > 0.0:
                     value, gap, ex, ey = _box_clearance(
                         emi, emf, emc, emw, ecore, smi, smf, smc, smw, abox, act, p, j, mid, ep, sp
                     )
-                    if value >= 0.0 and speed < INF:
-                        # along the fixed axis e the gap shrinks no faster than the closing speed along e
-                        be = ebound[p, k]
-                        bs = sbound[j, k]
-                        closing = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
+                    if value >= 0.0:
+                        # along the fixed axis e the gap changes no faster than the closing velocity along
+                        # e (either sign: the interval extends both ways from mid) plus the rotation terms
+                        c_hi = max((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + max(
                             (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
                         )
-                        spin = be[12] * erho[p] + bs[12] * acrho[act]
-                        axis_low = gap - (abs(closing) + spin) * 0.5 * (hi - lo)
+                        c_lo = min((be[8] - bs[9]) * ex, (be[9] - bs[8]) * ex) + min(
+                            (be[10] - bs[11]) * ey, (be[11] - bs[10]) * ey
+                        )
+                        rate_e = (
+                            max(c_hi, -c_lo, 0.0)
+                            + spin_speed(be[12], erho[p])
+                            + spin_speed(bs[12], acrho[act])
+                        )
+                        if rate_e < INF:
+                            axis_low = gap - rate_e * half
                 if value < 0.0:
                     value, _, _ = clearance_at(scene, p, j, mid, margin, True, buf)
                 value = max(value, 0.0)
                 if value < best:
                     best = value
-                bound_low = value - speed * 0.5 * (hi - lo) if speed < INF else -INF
-                bound_low = max(bound_low, axis_low)
-                if bound_low >= best - 0.01 or hi - lo < 1e-9:
+                bound_low = max(inherited, axis_low)
+                if speed < INF:
+                    bound_low = max(bound_low, value - speed * half)
+                if bound_low >= best - 0.01:
                     continue
-                if speed == INF:
-                    gap, _ = interval_gap(scene, p, j, lo, hi, margin, buf)
-                    if gap >= best - 0.01:
+                if turning:  # the slab's bounds leave it open: the interval's own (tighter as it shrinks)
+                    gap_local, _, local = interval_gap(scene, p, j, lo, hi, margin, buf)
+                    bound_low = max(bound_low, gap_local)
+                    if local < INF:
+                        bound_low = max(bound_low, value - local * half)
+                    if bound_low >= best - 0.01:
                         continue
-                if top + 2 >= STACK:
+                if hi - lo < 1e-9 or top + 2 >= STACK:  # no finer split: keep its proven lower bound
+                    unresolved = min(unresolved, bound_low)
                     continue
                 top += 1
                 lo_stack[top] = mid
                 hi_stack[top] = hi
+                lb_stack[top] = bound_low
                 top += 1
                 lo_stack[top] = lo
                 hi_stack[top] = mid
+                lb_stack[top] = bound_low
+        # a lower bound wherever the search could not settle (never above the true minimum)
+        best = min(best, max(unresolved, 0.0))
         clear[p] = best if best < cap else INF
 
 

@@ -45,6 +45,11 @@ from polycheck._typing import NDArrayFloat, NDArrayInt
 
 BOUND_SIZE = 13
 _MAX_BINOM = 20
+#: A heading-rate bound is accepted on a piece where min Q >= RATE_RATIO max Q (Q = s^2 + c^2's points).
+RATE_RATIO = 0.25
+#: Most pieces and levels the heading-rate refinement may use before it gives up (inf).
+RATE_PIECES = 512
+RATE_DEPTH = 40
 
 
 def _binomials() -> NDArrayFloat:
@@ -129,6 +134,136 @@ def bernstein_matrices(
                 for i in range(d + 1):
                     mats[k, d, i, n] = work[0, i]
     return mats
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _rate_points(work: NDArrayFloat, wd: int) -> tuple[float, float, float]:
+    """``(max |N|, min Q, max Q)`` over the Bernstein points of the heading-rate numerator (``work[4]``,
+    degree ``wd``) and denominator (``work[5]``, degree ``wd + 1``)."""
+    nmax = 0.0
+    for i in range(wd + 1):
+        nmax = max(nmax, abs(work[4, i]))
+    qmin = math.inf
+    qmax = -math.inf
+    for i in range(wd + 2):
+        qmin = min(qmin, work[5, i])
+        qmax = max(qmax, work[5, i])
+    return nmax, qmin, qmax
+
+
+@njit(cache=True, nogil=True)
+def heading_rate_refined(  # pragma: no cover - compiled
+    mc: NDArrayFloat, j: int, wd: int, ta: float, tb: float, work: NDArrayFloat
+) -> float:
+    """Bound on ``|N / Q|`` (per unit tau) over ``[ta, tb]`` by adaptive bisection (``inf`` if unresolved).
+
+    ``N = c s' - s c'`` and ``Q = s^2 + c^2`` (mover j's rows at ``6 D`` and ``8 D``). On each piece the
+    bound is ``max |N| / min Q`` over its Bernstein points; a piece is split while ``min Q`` is not positive
+    or below ``RATE_RATIO`` times its ``max Q`` (the points converge to the values as the piece shrinks,
+    so wherever ``Q > 0`` a fine enough piece is accepted, with a bound within ``1 / RATE_RATIO`` of the
+    true maximum of ``|N| / Q`` on it). The depth-first walk over dyadic pieces needs no stack: after a
+    piece, climb while it was a right child, then step to the right sibling. At most ``RATE_PIECES``
+    pieces and ``RATE_DEPTH`` levels: beyond, inf (the heading rate is unbounded for this method; the
+    callers then bound the shape by its circumscribed disc).
+    """
+    size = mc.shape[1] // 10
+    level = 0
+    pos = 0
+    best = 0.0
+    pieces = 0
+    while True:
+        scale = (tb - ta) / 2.0**level
+        a = ta + pos * scale
+        b = a + scale
+        to_bernstein(mc, j, 6 * size, wd, a, b, work, 4)
+        to_bernstein(mc, j, 8 * size, wd + 1, a, b, work, 5)
+        nmax, qmin, qmax = _rate_points(work, wd)
+        pieces += 1
+        positive = qmin > 0.0
+        if positive and (qmin >= RATE_RATIO * qmax or level >= RATE_DEPTH):
+            best = max(best, nmax / qmin)
+        elif level >= RATE_DEPTH or pieces >= RATE_PIECES:
+            return math.inf
+        else:
+            level += 1
+            pos *= 2
+            continue
+        while level > 0 and pos % 2 == 1:
+            level -= 1
+            pos //= 2
+        if level == 0:
+            return best
+        pos += 1
+
+
+@njit(cache=True, nogil=True)
+def heading_floor_witness(  # pragma: no cover - compiled
+    coef: NDArrayFloat,
+    lo: NDArrayFloat,
+    hi: NDArrayFloat,
+    floor: float,
+    tau_out: NDArrayFloat,
+    norm_out: NDArrayFloat,
+) -> None:
+    """Per row of ``coef (N, 4, D)``: an instant ``tau`` in ``[lo, hi]`` where ``|(s, c)| < floor`` (into
+    ``tau_out``, NaN if there is none; the norm found there into ``norm_out``).
+
+    ``Q = s^2 + c^2`` is certified above ``floor^2`` on dyadic pieces whose Bernstein points all exceed it;
+    a piece that cannot be certified is searched for a witness (its ends and middle) and split. Pieces
+    narrower than 2^-50 of the interval, or more than 20,000 of them, are accepted (Q is then within
+    rounding of the threshold there).
+    """
+    n_rows, _, size = coef.shape
+    width = 2 * size - 1
+    q = np.zeros((1, width))
+    work = np.zeros((8, width + 2))
+    thr = floor * floor
+    for j in range(n_rows):
+        tau_out[j] = math.nan
+        norm_out[j] = math.nan
+        q[0, :] = 0.0
+        for a in range(size):
+            for b in range(size):
+                q[0, a + b] += coef[j, 2, a] * coef[j, 2, b] + coef[j, 3, a] * coef[j, 3, b]
+        deg = width - 1
+        while deg > 0 and q[0, deg] == 0.0:
+            deg -= 1
+        ta = lo[j]
+        tb = hi[j]
+        level = 0
+        pos = 0
+        pieces = 0
+        while True:
+            scale = (tb - ta) / 2.0**level
+            a = ta + pos * scale
+            b = a + scale
+            to_bernstein(q, 0, 0, deg, a, b, work, 0)
+            cmin = math.inf
+            for i in range(deg + 1):
+                cmin = min(cmin, work[0, i])
+            pieces += 1
+            if not cmin >= thr:
+                found = False
+                for k in range(3):
+                    tau = a if k == 0 else (b if k == 1 else 0.5 * (a + b))
+                    value = _horner(q, 0, 0, deg, tau)
+                    if not value >= thr:
+                        tau_out[j] = tau
+                        norm_out[j] = math.sqrt(max(value, 0.0))
+                        found = True
+                        break
+                if found:
+                    break
+                if level < 50 and pieces < 20_000:
+                    level += 1
+                    pos *= 2
+                    continue
+            while level > 0 and pos % 2 == 1:
+                level -= 1
+                pos //= 2
+            if level == 0:
+                break
+            pos += 1
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -248,8 +383,8 @@ def mover_bound(  # type: ignore[no-untyped-def]  # pragma: no cover
         for i in range(d + 1):
             sx += work[2, i]
             cx += work[3, i]
-        norm = math.sqrt(sx * sx + cx * cx)
-        defined = norm > 0.0
+        norm = math.hypot(sx, cx)  # sqrt(sx^2 + cx^2) underflows for |(s, c)| below 1e-154
+        defined = norm > 0.0 and norm < math.inf
         cr = 1.0
         sr = 0.0
         s2 = 0.0
@@ -320,13 +455,13 @@ def mover_bound(  # type: ignore[no-untyped-def]  # pragma: no cover
         if wd >= 0 and d >= 1:
             _bernstein(mc, j, 6 * size, wd, ta, tb, work, 4, mats, k)
             _bernstein(mc, j, 8 * size, wd + 1, ta, tb, work, 5, mats, k)
-            nmax = 0.0
-            for i in range(wd + 1):
-                nmax = max(nmax, abs(work[4, i]))
-            qmin = math.inf
-            for i in range(wd + 2):
-                qmin = min(qmin, work[5, i])
-            omega = nmax / (qmin * Tj) if qmin > 0.0 else math.inf
+            nmax, qmin, qmax = _rate_points(work, wd)
+            if qmin > 0.0 and qmin >= RATE_RATIO * qmax:
+                omega = nmax / qmin / Tj  # never qmin * Tj underflowing to 0
+            else:  # the control points of s^2 + c^2 are loose (or reach 0): refine the interval
+                omega = heading_rate_refined(mc, j, wd, ta, tb, work) / Tj
+            if not omega >= 0.0:  # NaN (from extreme coefficients): unbounded
+                omega = math.inf
         out[0] = 0.5 * (umin + umax) * cr - 0.5 * (vmin + vmax) * sr
         out[1] = 0.5 * (umin + umax) * sr + 0.5 * (vmin + vmax) * cr
         out[2] = 0.5 * (umax - umin)
@@ -566,6 +701,30 @@ def bound_aabb(
     """World AABB ``(xmin, xmax, ymin, ymax)`` of a swept region."""
     out[0], out[1] = project_bound(bound, core, n, radius, rho, rect, 1.0, 0.0)
     out[2], out[3] = project_bound(bound, core, n, radius, rho, rect, 0.0, 1.0)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def spin_speed(omega: float, rho: float) -> float:
+    """Speed bound (m/s) rotation adds to a shape point within ``rho`` m of the reference point, turning at
+    most ``omega`` rad/s: 0 when ``rho`` is 0 whatever ``omega`` (a disc turns into itself; never
+    ``0 * inf``), inf when ``omega`` is unbounded and ``rho > 0``."""
+    if rho == 0.0 or omega == 0.0:
+        return 0.0
+    if not omega < math.inf:  # inf, or NaN from extreme inputs: unbounded
+        return math.inf
+    return omega * rho
+
+
+@njit(cache=True, nogil=True, inline="always")
+def safe_step(distance: float, speed: float) -> float:
+    """Time (s) a clearance lower bound ``distance > 0`` lasts at closing speed at most ``speed``: inf at
+    speed 0 (nothing moves closer), 0 when the speed is unbounded or not a number (no progress is
+    certified: the caller must stall and refine, never skip)."""
+    if speed == 0.0:
+        return math.inf
+    if speed > 0.0 and speed < math.inf:
+        return distance / speed
+    return 0.0
 
 
 @njit(cache=True, nogil=True)
