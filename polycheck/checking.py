@@ -14,6 +14,7 @@ import numpy as np
 
 from polycheck._typing import ArrayLike, NDArrayBool, NDArrayFloat, NDArrayInt
 from polycheck._validation import as_float_array, as_scalar
+from polycheck.errors import ArgumentError
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.scene import Scene, build_scene, plan_groups
@@ -180,10 +181,12 @@ def _check_heading_floor(pred: Predictions, plans: EgoPlans) -> None:
             bad = np.flatnonzero(np.isfinite(tau))
             if bad.size:
                 i = int(bad[0])
-                raise ValueError(
+                raise ArgumentError(
                     f"pred: actor {int(a[i])} ({pred.ids[int(a[i])]!r}) mode {int(m[i])}: |(s, c)| = "
                     f"{float(norm[i]):.3g} at t = {float(tau[i] * T[i]):.6g} s, below the heading floor "
-                    f"{HEADING_FLOOR:g} (the heading is undefined there; a disc shape needs none)"
+                    f"{HEADING_FLOOR:g} (the heading is undefined there; a disc shape needs none)",
+                    "pred",
+                    (int(a[i]), int(m[i])),
                 )
         pred._heading_floor_ok = True  # type: ignore[attr-defined]
     if not getattr(plans, "_heading_floor_ok", False):
@@ -195,10 +198,12 @@ def _check_heading_floor(pred: Predictions, plans: EgoPlans) -> None:
             if bad.size:
                 i = int(bad[0])
                 p = int(rows_p[i])
-                raise ValueError(
+                raise ArgumentError(
                     f"plans: plan {p}: |(s, c)| = {float(norm[i]):.3g} at t = "
                     f"{float(tau[i] * plans._poly_horizon[p]):.6g} s (plan clock), below the heading floor "
-                    f"{HEADING_FLOOR:g} (the heading is undefined there)"
+                    f"{HEADING_FLOOR:g} (the heading is undefined there)",
+                    "plans",
+                    (p,),
                 )
         plans._heading_floor_ok = True  # type: ignore[attr-defined]
 

@@ -17,3 +17,17 @@ class DataError(ValueError):
 
     def __reduce__(self) -> tuple[type[DataError], tuple[str, str, str]]:
         return (type(self), (self.file, self.element, self.reason))
+
+
+class ArgumentError(ValueError):
+    """A bad argument of a library call, located: ``field`` names the argument (``"pred"``, ``"plans"``,
+    ``"margin"``, ...) and ``index`` the position inside it (e.g. ``(actor, mode)`` of ``pred``, ``(plan,)``
+    of ``plans``), so a caller can point at its own input without parsing the message."""
+
+    def __init__(self, message: str, field: str, index: tuple[int, ...] = ()) -> None:
+        self.field = str(field)
+        self.index = tuple(int(i) for i in index)
+        super().__init__(message)
+
+    def __reduce__(self) -> tuple[type[ArgumentError], tuple[str, str, tuple[int, ...]]]:
+        return (type(self), (str(self), self.field, self.index))

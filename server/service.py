@@ -39,11 +39,26 @@ def _input_error(exc: convert.InputError) -> Exception:
     return RequestValidationError([{"loc": ("body", *exc.loc), "msg": exc.msg, "type": exc.kind}])
 
 
-def _kernel_error(exc: Exception) -> Exception:
-    """Locate a ValueError/TypeError from ``check`` itself where the message says."""
+def _kernel_error(
+    exc: Exception, request: schema.CheckRequest | None = None, ids: tuple[str, ...] = ()
+) -> Exception:
+    """Locate a ValueError/TypeError from ``check`` itself: an :class:`ArgumentError` by its field and
+    index (a library actor maps to the request's actor of the same id), others where the message says."""
+    from polycheck.errors import ArgumentError
+
     message = str(exc)
-    head = message.split(":", 1)[0].split(" ", 1)[0]
-    loc: tuple[str | int, ...] = ("options", head) if head in schema.CheckOptions.model_fields else ()
+    loc: tuple[str | int, ...] = ()
+    if isinstance(exc, ArgumentError) and request is not None:
+        if exc.field == "pred" and len(exc.index) == 2 and exc.index[0] < len(ids):
+            actor_id = ids[exc.index[0]]
+            where = next((i for i, a in enumerate(request.actors) if a.id == actor_id), None)
+            if where is not None:
+                loc = ("actors", where, "modes", exc.index[1], "mean")
+        elif exc.field == "plans" and exc.index:
+            loc = ("plans", exc.index[0], "mean")
+    if not loc:
+        head = message.split(":", 1)[0].split(" ", 1)[0]
+        loc = ("options", head) if head in schema.CheckOptions.model_fields else ()
     return _input_error(convert.InputError(loc, message))
 
 
@@ -81,7 +96,7 @@ def check(body: bytes, media_in: str, media_out: str, settings: Settings, enqueu
             **inputs.options,
         )
     except (ValueError, TypeError) as exc:
-        raise _kernel_error(exc) from exc
+        raise _kernel_error(exc, request, inputs.predictions.ids) from exc
     t3 = time.perf_counter()
     timing = {
         "queue": 1e3 * (t0 - enqueued),

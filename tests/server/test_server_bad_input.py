@@ -141,6 +141,12 @@ CASES: list[tuple[str, Mutation, int, list[Any]]] = [
     ("fit-degree-float", _set(["options", "fit_degree"], 2.0), 422, ["body", "options", "fit_degree"]),
     ("fit-would-extrapolate", _set(["options", "fit_degree"], 3), 422, ["body", *MODE_WP, "poses"]),
     ("detail-as-int", _set(["options", "detail"], 1), 422, ["body", "options", "detail"]),
+    (
+        "heading-below-the-floor",  # (s, c) = (0, 1 - 2 tau): a box's heading undefined at t = 4 s
+        _set([*MODE_POLY, "mean"], [[40.0, -48.0], [0.5, 0.0], [0.0, 0.0], [1.0, -2.0]]),
+        422,
+        ["body", *MODE_POLY, "mean"],
+    ),
 ]
 
 
