@@ -28,7 +28,11 @@ larger of ``d / V`` and ``d_disc / V_t``.
 within ``tol`` after an instant ends the search there (a probe at ``t + tol`` once the steps fall below
 ``tol / 8``), so for a true first contact ``t*``: ``first_time ∈ [t* - tol, t*]``. Where the steps fall below
 ``tol · 2^-14`` without contact (a graze), the instant is reported as a near miss: its true distance is below
-``V · tol · 2^-14`` (4 µm at 60 m/s with the default ``tol``). Only where the heading rate is unbounded and
+``V · tol · 2^-14`` (4 µm at 60 m/s with the default ``tol``). fcl's GJK distances are not exact (seen up to
+28 % too large between prisms of convex polygons), so the steps use half the distance (and at least
+:data:`GJK_MARGIN`, 0.2 mm, less) and a pair closer than that margin without a contact within ``tol`` is
+reported as a graze: the fcl backend's grazes are below 0.2 mm, the numba kernels' below ``V · tol · 2^-20``;
+its first contacts are late only where fcl's distance errs by more than half. Only where the heading rate is unbounded and
 the discs touch (a disc's heading never matters; other shapes' headings are kept above the floor) is an
 instant reported with the circumscribed-disc semantics.
 
@@ -92,6 +96,12 @@ MAX_STEPS: Final = 200_000
 INITIAL_WIDTH: Final = 0.5
 #: Clearance accuracy (m) of the continuous branch and bound.
 CLEARANCE_ACCURACY: Final = 0.01
+#: fcl's GJK distances between prisms (Convex pieces, confidence-grown shapes) were seen above the exact
+#: planar distance, by up to 28 % of it (8 mm at 2.8 cm): the continuous search steps on the distance minus
+#: the larger of GJK_MARGIN and GJK_RELATIVE times it, and reports a pair that comes within GJK_MARGIN as a
+#: contact (a graze below this margin, where the numba kernel's is V tol 2^-20).
+GJK_MARGIN: Final = 2e-4
+GJK_RELATIVE: Final = 0.5
 #: The heading-rate bound of a piece is accepted where min Q >= RATE_RATIO max Q (as the numba kernels).
 RATE_RATIO: Final = 0.25
 #: Most pieces / levels of that refinement before the rate counts as unbounded.
@@ -637,21 +647,30 @@ class _Pair:
             d, _defined = self.distance(t)
             if d <= 0.0:
                 return t
+            # fcl's GJK distance between prisms can exceed the true one (by 28 % of it, 8 mm, measured):
+            # step on a margin below it so that no step jumps over a contact
+            safe = d - max(GJK_MARGIN, GJK_RELATIVE * d)
             step = 0.0
-            if bounded:
-                step = d / v_all if v_all > 0.0 else math.inf
+            if bounded and safe > 0.0:
+                step = safe / v_all if v_all > 0.0 else math.inf
             if lb > 0.0:
                 step = max(step, lb / v_disc if v_disc > 0.0 else math.inf)
             if not bounded:
                 self.stats.degenerate += 1
+            if step <= 0.0 and safe <= 0.0 and bounded:  # within the GJK margin: probe, else a graze
+                probe = min(t + tol, b)
+                if self.distance(probe)[0] <= 0.0:
+                    return t
+                self.stats.near_misses += 1
+                return t
             if step <= 0.0:  # heading unbounded and the discs meet: refine, else report (disc semantics)
                 if width > tol_min:
                     width = width / 8.0
                     continue
                 return t
-            if t + step > b:
-                return math.inf
-            if step >= end - t:
+            if step >= end - t:  # the speed bound holds until `end` only: certified free up to there
+                if end >= b:
+                    return math.inf
                 t, width = end, min(2.0 * width, INITIAL_WIDTH)
                 continue
             if step < 0.125 * tol and t >= probed:

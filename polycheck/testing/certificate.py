@@ -447,8 +447,9 @@ class _Oracle:
             c.pred, c.plans, p, a, m, t_from=t0, t_to=t1, rate_hz=200.0 / c.tol, **self.kw
         )
 
-    def graze(self, p: int, a: int, m: int, t0: float, t1: float) -> tuple[float, float]:
-        """``(true minimum distance over [t0, t1], the graze bound V tol 2^-20 there)``."""
+    def graze(self, p: int, a: int, m: int, t0: float, t1: float, fcl: bool = False) -> tuple[float, float]:
+        """``(true minimum distance over [t0, t1], the graze bound there)``: ``V tol 2^-20`` for the numba
+        kernels, python-fcl's GJK margin for ``fcl``."""
         c = self.case
         dmin, _ = R.true_min_distance(c.pred, c.plans, p, a, m, t_from=t0, t_to=t1, **self.kw)
         lo, hi = t0 - c.tol, t1 + c.tol
@@ -459,7 +460,12 @@ class _Oracle:
             if rect is not None and grid.shape[0] > 1:
                 growth = np.hypot(np.diff(rect[:, 0]), np.diff(rect[:, 1])) / np.diff(grid)
                 speed += float(growth.max())
-        return dmin, speed * c.tol * 2.0**-20 + 1e-9 * (1.0 + _coordinate_scale(c))
+        bound = speed * c.tol * 2.0**-20 + 1e-9 * (1.0 + _coordinate_scale(c))
+        if fcl:
+            from polycheck.fcl_backend import GJK_MARGIN
+
+            bound = max(bound, GJK_MARGIN)
+        return dmin, bound
 
 
 def _coordinate_scale(case: Case) -> float:
@@ -517,7 +523,7 @@ def _judge(
             return
     best = math.inf
     for a, m in slots:
-        dmin, bound = oracle.graze(p, a, m, ft, ft + case.tol)
+        dmin, bound = oracle.graze(p, a, m, ft, ft + case.tol, fcl=bool(prefix))
         if dmin <= bound:
             out.counts[prefix + "grazes"] += 1
             return
@@ -561,7 +567,7 @@ def audit_result(case: Case, res: CheckResult, oracle: _Oracle, prefix: str = ""
         t_am, _ = oracle.first(p, a, m)
         if math.isnan(t_am) or t_am > ft + case.tol + TIME_SLACK:
             local = oracle.local_contact(p, a, m, ft, ft + case.tol)
-            dmin, bound = oracle.graze(p, a, m, ft, ft + case.tol)
+            dmin, bound = oracle.graze(p, a, m, ft, ft + case.tol, fcl=bool(prefix))
             if math.isnan(local) and dmin > bound:
                 out.counts[prefix + "wrong actor/mode"] += 1
                 out.problems.append(
