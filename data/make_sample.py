@@ -12,7 +12,8 @@ Writes:
   not make the file smaller (Python's shortest float repr already gives the source text); it would only
   change 15 positions (<= 5e-5 m) and 107 headings (<= 5e-6 rad). The script prints that check.
 - ``data/sample/commonroad/ngsim/<location>/``: raw CommonRoad files copied byte for byte: the three
-  configurations of US101-14 (they share their obstacles; the third lacks one) and one occupancy-set file.
+  configurations of US101-14 (they share their obstacles; the third lacks one), US101-11_1 (the demo's scene:
+  a test-split recording with its lanelet map) and one occupancy-set file.
 - ``data/sample/commonroad/sind/``: the first two SinD CommonRoad windows of recording 8_3_1, byte for byte,
   with the drivability checker's licence and the SinD notice.
 - ``data/sample/sind/Xian/Xian_412_m1/Ped_smoothed_tracks.csv``: the header and all rows of five whole
@@ -38,6 +39,7 @@ NGSIM_RAW = {
         "USA_US101-14_1_T-1.xml.gz",
         "USA_US101-14_5_T-1.xml.gz",
         "USA_US101-14_6_T-1.xml.gz",
+        "USA_US101-11_1_T-1.xml.gz",
         "USA_US101-1_1_S-1.xml.gz",
     ],
 }

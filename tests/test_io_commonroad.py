@@ -118,7 +118,9 @@ def test_scene_name_of() -> None:
 
 
 def test_sample_configs_form_one_scene_without_duplicates(ngsim_dir: Path) -> None:
-    result = import_commonroad(ngsim_dir)
+    whole = import_commonroad(ngsim_dir)  # the sample also holds the demo's recording, its own scene
+    assert set(whole.scenes) == {"US101/USA_US101-14_1", "US101/USA_US101-11_1"}
+    result = import_commonroad([ngsim_dir / "US101" / n for n in [*US101_14, S1_FILE]])
     assert result.scenes == {"US101/USA_US101-14_1": tuple(US101_14)}
     assert [Path(p).name for p, _ in result.skipped_files] == [S1_FILE]
     assert "occupancySet" in result.skipped_files[0][1]
@@ -423,7 +425,7 @@ def test_load_tracks_mixes_inputs(SAMPLE_DIR: Path, tmp_path: Path) -> None:
     assert table.summary() == {
         "SinD-Tianjin": {"bicyclist": 19, "pedestrian": 4, "vehicle": 20},
         "SinD-Xian": {"pedestrian": 5},
-        "US101": {"vehicle": 34},
+        "US101": {"vehicle": 34 + 32},  # US101-14 and the demo's US101-11
     }
     write_tracks(table.select(locations="US101"), tmp_path / "us101.csv.gz")
     (tmp_path / "notes.csv").write_text("a,b\n1,2\n")  # not a track table: ignored inside a folder
