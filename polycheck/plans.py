@@ -290,6 +290,19 @@ class EgoPlans:
         pose[:, 1] += off * np.sin(pose[:, 2])
         return pose
 
+    def waypoints(self, plan: int) -> tuple[NDArrayFloat, NDArrayFloat]:
+        """``(times (K,), poses (K, 3))`` of a waypoint plan (plan clock; yaw unwrapped)."""
+        if self._kind[plan] != WAYPOINTS:
+            raise ValueError(f"plan {plan} is a polynomial plan (see polynomial())")
+        k = int(self._wp_count[plan])
+        return readonly(self._wp_times[plan, :k]), readonly(self._wp_poses[plan, :k])
+
+    def polynomial(self, plan: int) -> tuple[NDArrayFloat, float]:
+        """``(mean (4, d + 1), horizon s)`` of a polynomial plan."""
+        if self._kind[plan] != POLY:
+            raise ValueError(f"plan {plan} is a waypoint plan (see waypoints())")
+        return readonly(self._mean[plan]), float(self._poly_horizon[plan])
+
     def select(self, index: Sequence[int] | NDArrayInt | slice) -> EgoPlans:
         """A sub-batch of plans (numpy indexing on the plan axis)."""
         idx = np.arange(self.n_plans)[index]

@@ -582,6 +582,16 @@ class Predictions:
         k = int(self._wp_count[actor, mode])
         return WaypointTrajectory(self._wp_times[actor, mode, :k], self._wp_poses[actor, mode, :k])
 
+    def waypoint_scales(self, actor: int, mode: int) -> NDArrayFloat | None:
+        """``(K, 2)`` Laplace scales (m) of a waypoint slot's c_x, c_y at its waypoints, or None."""
+        if (
+            self._kind[actor, mode] != WAYPOINTS
+            or self._wp_scales is None
+            or not self._has_scale[actor, mode]
+        ):
+            return None
+        return readonly(self._wp_scales[actor, mode, : int(self._wp_count[actor, mode])])
+
     def pose(self, actor: int, mode: int, t: ArrayLike) -> NDArrayFloat:
         """``(n, 3)`` [x, y, yaw] of one slot at times ``t`` (s) inside its validity interval."""
         return np.asarray(self.trajectory(actor, mode).pose(t), dtype=np.float64)
