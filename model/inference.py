@@ -313,11 +313,16 @@ class Predictor:
 
 
 def constant_velocity_predictions(
-    actors: Sequence[ActorHistory], horizon_s: float, min_history_s: float = 0.2
+    actors: Sequence[ActorHistory],
+    horizon_s: float,
+    min_history_s: float = 0.2,
+    scales: tuple[float, float] | None = None,
 ) -> Predictions:
     """Predict a degree-1 polynomial per actor from its last ``min_history_s`` s (no-model fallback).
 
-    The heading is the recorded yaw at t = 0 (or the direction of motion, or 0). No scales.
+    The heading is the recorded yaw at t = 0 (or the direction of motion, or 0). Without ``scales`` the
+    modes carry no Laplace scales; with ``scales = (b0, bT)`` (m) both position scales grow
+    log-linearly from ``b0`` at t = 0 to ``bT`` at the horizon (a stated guess, not a learned one).
 
     Raises:
         HistoryError: a history shorter than ``min_history_s``.
@@ -335,4 +340,17 @@ def constant_velocity_predictions(
     mean[:, 0, 1, 0], mean[:, 0, 1, 1] = grid[:, -1, 1], v[:, 1] * horizon_s
     mean[:, 0, 2, 0], mean[:, 0, 3, 0] = np.sin(yaw), np.cos(yaw)
     extents = np.array([np.asarray(a.extent, dtype=np.float64) for a in actors])
-    return Predictions(mean, np.ones((n, 1)), extents, horizon_s, scale_frame=yaw, ids=[a.id for a in actors])
+    log_scale = None
+    if scales is not None:
+        log_scale = np.zeros((n, 1, 2, 2))
+        log_scale[..., 0] = np.log(scales[0])
+        log_scale[..., 1] = np.log(scales[1]) - np.log(scales[0])
+    return Predictions(
+        mean,
+        np.ones((n, 1)),
+        extents,
+        horizon_s,
+        log_scale=log_scale,
+        scale_frame=yaw,
+        ids=[a.id for a in actors],
+    )

@@ -149,3 +149,25 @@ def test_readme_curl_example(live_server: LiveServer) -> None:
         assert done.returncode == 0, done.stderr
         payload = json.loads(done.stdout)
         assert payload["results"] and payload["results"][0]["plan_id"]
+
+
+def test_demo_over_the_live_service_gives_the_in_process_verdicts(
+    live_server: LiveServer, tmp_path: Path
+) -> None:
+    """``polycheck demo --url``: the cycle is checked by POST /v1/check; the verdicts equal the in-process
+    run of the same cycle."""
+    from polycheck.cli import main
+
+    local, remote = tmp_path / "local", tmp_path / "remote"
+    assert main(["demo", "--plans", "80", "--no-pictures", "--out", str(local)]) == 0
+    assert (
+        main(["demo", "--plans", "80", "--no-pictures", "--url", live_server.url, "--out", str(remote)]) == 0
+    )
+    a = json.loads((local / "summary.json").read_text())
+    b = json.loads((remote / "summary.json").read_text())
+    assert b["checked_by"] == live_server.url
+    for ra, rb in zip(a["plans"], b["plans"], strict=True):
+        assert {
+            k: ra[k] for k in ("id", "collides", "first_time", "actor", "mode", "probability", "clearance")
+        } == {k: rb[k] for k in ("id", "collides", "first_time", "actor", "mode", "probability", "clearance")}
+    assert a["chosen"] == b["chosen"]

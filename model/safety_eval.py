@@ -1,0 +1,405 @@
+"""``polycheck safety-eval``: does the check catch what really happens.
+
+For many planning instants ``t0`` of recorded scenes, a recorded vehicle is the ego, candidate plans are
+sampled from its state (on the scene's lane map where there is one, else in the ego frame), and the
+**truth** is the certified continuous check of those plans against the *recorded* futures of the other
+actors (waypoints). Each method then checks the same plans against a *prediction* made at ``t0``:
+
+- ``poly continuous``: the shipped model's polynomial modes, certified continuous time;
+- ``poly 10 Hz`` / ``poly 2 Hz``: the same predictions checked only at 10 Hz / 2 Hz instants (what sampled
+  checkers do);
+- ``WP 10 Hz``: a waypoint model's waypoints (``model/checkpoints/wp.pt``), linearly interpolated, at 10 Hz;
+- ``CV continuous``: constant velocity;
+
+each also with ``confidence`` inflation (alpha = 0.9, 0.99), and the polynomial predictions with
+collision-probability thresholds (a plan is flagged when its lower bound reaches the threshold).
+
+A plan is *flagged* when the method reports a contact (or a probability at the threshold). **Recall**: the
+share of truly colliding plans flagged; **false-alarm rate**: the share of truly free plans flagged;
+**first-contact error**: flagged time minus the true first contact, over truly colliding flagged plans;
+**plans/s**: checking throughput. Misses of ``poly continuous`` come from the prediction; plans that
+``poly continuous`` flags but ``poly 10 Hz`` misses (same predictions) come from sampling in time.
+
+``--quick`` takes a few scenes; the default takes every scene of the data (the NGSIM and SinD CommonRoad
+files of ``../shared/data`` when present, else the repository's sample), a ``t0`` every ``--every`` seconds
+and up to ``--egos`` egos per ``t0``. ``--data`` takes any track table (CSV/Parquet) or CommonRoad files.
+Writes ``safety_eval.json``, ``safety_eval.md`` and ``safety_eval.png`` to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from polycheck.cli import Command
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared" / "data"
+WP_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "wp.pt"
+THRESHOLDS = (0.01, 0.05, 0.2)
+CONFIDENCES = (None, 0.9, 0.99)
+
+
+class EvalError(Exception):
+    """A bad input: one line, exit status 2."""
+
+
+def _arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--data",
+        nargs="+",
+        type=Path,
+        default=None,
+        help="track tables or CommonRoad files/folders (default ../shared/data NGSIM + SinD, or data/sample)",
+    )
+    parser.add_argument("--quick", action="store_true", help="a few scenes and instants (a few minutes)")
+    parser.add_argument(
+        "--every", type=float, default=2.0, help="seconds between planning instants (default 2)"
+    )
+    parser.add_argument("--egos", type=int, default=2, help="egos per instant (default 2)")
+    parser.add_argument("--plans", type=int, default=300, help="plans per instant (default 300)")
+    parser.add_argument("--scenes", type=int, default=None, help="at most this many scenes")
+    parser.add_argument(
+        "--truth-as-prediction",
+        action="store_true",
+        help="predict with the recorded futures (a sanity check: recall 1, false alarms 0)",
+    )
+    parser.add_argument("--out", type=Path, default=Path("out/safety-eval"), help="output folder")
+
+
+@dataclass
+class Tally:
+    """Counts of one method over all plans."""
+
+    flagged_true: int = 0
+    colliding: int = 0
+    flagged_free: int = 0
+    free: int = 0
+    time_errors: list[float] = field(default_factory=list)
+    seconds: float = 0.0
+    plans: int = 0
+
+    def add(  # noqa: D102 - fold one cycle's flags into the counts
+        self,
+        flagged: np.ndarray,
+        first: np.ndarray,
+        truth: np.ndarray,
+        true_first: np.ndarray,
+        seconds: float,
+    ) -> None:
+        self.flagged_true += int((flagged & truth).sum())
+        self.colliding += int(truth.sum())
+        self.flagged_free += int((flagged & ~truth).sum())
+        self.free += int((~truth).sum())
+        both = flagged & truth & np.isfinite(first) & np.isfinite(true_first)
+        self.time_errors.extend((first[both] - true_first[both]).tolist())
+        self.seconds += seconds
+        self.plans += int(truth.shape[0])
+
+    def row(self) -> dict[str, Any]:  # noqa: D102 - the table row
+        err = np.abs(np.array(self.time_errors)) if self.time_errors else np.array([np.nan])
+        return {
+            "recall": self.flagged_true / self.colliding if self.colliding else math.nan,
+            "false_alarm": self.flagged_free / self.free if self.free else math.nan,
+            "colliding": self.colliding,
+            "free": self.free,
+            "first_time_error_median_s": float(np.median(err)),
+            "first_time_error_p90_s": float(np.percentile(err, 90)),
+            "plans_per_s": self.plans / self.seconds if self.seconds > 0 else math.nan,
+        }
+
+
+def _inputs(args: argparse.Namespace) -> list[Path]:
+    if args.data:
+        for p in args.data:
+            if not p.exists():
+                raise EvalError(f"--data {p}: no such file or folder")
+        return list(args.data)
+    if (SHARED / "ngsim").is_dir():
+        return (
+            [SHARED / "ngsim", SHARED / "sind" / "commonroad_sind"]
+            if (SHARED / "sind" / "commonroad_sind").is_dir()
+            else [SHARED / "ngsim"]
+        )
+    return [REPO / "data" / "sample" / "commonroad"]
+
+
+def _lane_maps(paths: list[Path]) -> dict[str, Any]:
+    """Scene id -> LaneMap, from the first CommonRoad file of each scene (configurations share the map)."""
+    from polycheck.io.commonroad import find_commonroad_files, scene_name_of
+    from polycheck.lanes import LaneMap
+
+    maps: dict[str, Any] = {}
+    for f in find_commonroad_files(
+        [p for p in paths if p.is_dir() or p.name.lower().endswith((".xml", ".xml.gz"))]
+    ):
+        name = scene_name_of(f.name)
+        key = f"{f.parent.name}/{name}"
+        if key not in maps:
+            try:
+                lm = LaneMap.from_commonroad(f)
+            except ValueError:
+                continue
+            if len(lm):
+                maps[key] = lm
+    return maps
+
+
+def _instants(
+    table: Any, scene_id: str, every: float, history: float, horizon: float, egos: int
+) -> list[tuple[float, str]]:
+    tracks = [tr for tr in table.tracks() if tr.scene_id == scene_id and tr.agent_type == "vehicle"]
+    if not tracks:
+        return []
+    lo = min(float(tr.t[0]) for tr in tracks) + history
+    hi = max(float(tr.t[-1]) for tr in tracks) - horizon
+    out = []
+    for t0 in np.arange(lo, hi + 1e-9, every):
+        ok = [
+            tr.track_id
+            for tr in tracks
+            if tr.t[0] <= t0 - history + 1e-6
+            and tr.t[-1] >= t0 + horizon - 1e-6
+            and np.ptp(tr.xy[:, 0]) + np.ptp(tr.xy[:, 1]) > 5.0
+        ]
+        for k, ego in enumerate(sorted(ok)[:: max(1, len(ok) // max(egos, 1))][:egos]):
+            out.append((float(round(t0, 6)), ego))
+            del k
+    return out
+
+
+def _flags(res: Any, threshold: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    if threshold is None:
+        return np.asarray(res.collides, dtype=bool), np.asarray(res.first_time, dtype=np.float64)
+    prob = np.nan_to_num(np.asarray(res.probability, dtype=np.float64), nan=0.0)
+    return prob >= threshold, np.asarray(res.first_time, dtype=np.float64)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the evaluation; 0 on success, 2 on a bad input."""
+    try:
+        return _run(args)
+    except EvalError as exc:
+        print(f"polycheck safety-eval: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
+    from polycheck_model.inference import DEFAULT_CHECKPOINT, Predictor
+    from polycheck_model.snapshots import predict_snapshot
+    from tqdm import tqdm
+
+    from polycheck.checking import check
+    from polycheck.io import load_tracks
+    from polycheck.planning import Sampling, sample_plans
+    from polycheck.snapshot import take_snapshot
+
+    if args.every <= 0 or args.egos < 1 or args.plans < 1:
+        raise EvalError("--every must be > 0 and --egos, --plans >= 1")
+    paths = _inputs(args)
+    try:
+        table = load_tracks(paths)
+    except (ValueError, OSError) as exc:
+        raise EvalError(f"--data: {exc}") from None
+    maps = _lane_maps(paths)
+    predictor = Predictor.from_checkpoint(DEFAULT_CHECKPOINT)
+    wp = (
+        Predictor.from_checkpoint(WP_CHECKPOINT)
+        if WP_CHECKPOINT.is_file() and not args.truth_as_prediction
+        else None
+    )
+    history, horizon = predictor.history_s, predictor.horizon_s
+    scenes = list(table.scene_ids)
+    if args.quick:
+        scenes = scenes[:: max(1, len(scenes) // 6)][:6]
+    if args.scenes is not None:
+        scenes = scenes[: args.scenes]
+    work = [
+        (s, t0, ego)
+        for s in scenes
+        for t0, ego in _instants(
+            table, s, args.every * (2 if args.quick else 1), history, horizon, 1 if args.quick else args.egos
+        )
+    ]
+    if not work:
+        raise EvalError(
+            "no planning instant: no vehicle is recorded for the model's history plus its horizon"
+        )
+    tallies: dict[str, Tally] = {}
+    sampling_misses = 0
+    overlapping_at_t0 = 0
+    started = time.perf_counter()
+    times_10 = np.arange(1, round(horizon / 0.1) + 1) * 0.1
+    times_2 = np.arange(1, round(horizon / 0.5) + 1) * 0.5
+    per_scene: dict[str, int] = {}
+    for scene, t0, ego in tqdm(work, desc="safety-eval", unit="cycle"):
+        snap = take_snapshot(table, scene, t0, ego=ego, history_s=history, horizon_s=horizon)
+        if not snap.actors:
+            continue
+        state = snap.ego_state()
+        try:
+            plans = sample_plans(
+                state, maps.get(scene), sampling=Sampling(horizon=horizon), max_plans=args.plans
+            )
+        except ValueError:
+            continue
+        truth_pred = snap.futures()
+        truth = check(truth_pred, plans.plans, clearance=False, pairs=False)
+        true_hit = np.asarray(truth.collides)
+        true_first = np.asarray(truth.first_time)
+        if np.all(true_first == 0.0):  # the recorded boxes already overlap at t0: no plan can avoid it
+            overlapping_at_t0 += 1
+            continue
+        per_scene[scene] = per_scene.get(scene, 0) + 1
+        if args.truth_as_prediction:
+            poly = truth_pred
+            cv = truth_pred
+        else:
+            poly, _ = predict_snapshot(snap, predictor)
+            cv, _ = predict_snapshot(snap, None)
+        methods: list[tuple[str, Any, dict[str, Any]]] = []
+        for conf in CONFIDENCES:
+            suffix = "" if conf is None else f", alpha {conf:g}"
+            methods.append((f"poly continuous{suffix}", poly, {"confidence": conf}))
+            methods.append((f"poly 10 Hz{suffix}", poly, {"confidence": conf, "times": times_10}))
+            methods.append((f"poly 2 Hz{suffix}", poly, {"confidence": conf, "times": times_2}))
+            if not args.truth_as_prediction:
+                methods.append((f"CV continuous{suffix}", cv, {"confidence": conf}))
+        if wp is not None:
+            wpred, _ = predict_snapshot(snap, wp)
+            for conf in CONFIDENCES:
+                suffix = "" if conf is None else f", alpha {conf:g}"
+                methods.append((f"WP 10 Hz{suffix}", wpred, {"confidence": conf, "times": times_10}))
+        results: dict[str, Any] = {}
+        first_cycle = not tallies
+        for name, pred, opts in methods:
+            t = time.perf_counter()
+            try:
+                res = check(pred, plans.plans, clearance=False, pairs=False, **opts)
+                if first_cycle:  # compile (or load) outside the timing
+                    t = time.perf_counter()
+                    res = check(pred, plans.plans, clearance=False, pairs=False, **opts)
+            except ValueError as exc:
+                if "has no scales" in str(exc):  # the recorded futures carry no scales: no confidence rows
+                    continue
+                raise
+            seconds = time.perf_counter() - t
+            flagged, first = _flags(res)
+            tallies.setdefault(name, Tally()).add(flagged, first, true_hit, true_first, seconds)
+            results[name] = flagged
+        if not args.truth_as_prediction:
+            if first_cycle:
+                check(poly, plans.plans, clearance=False, pairs=False, probability=True)
+            t = time.perf_counter()
+            res = check(poly, plans.plans, clearance=False, pairs=False, probability=True)
+            seconds = time.perf_counter() - t
+            for thr in THRESHOLDS:
+                flagged, first = _flags(res, thr)
+                tallies.setdefault(f"poly probability >= {thr:g}", Tally()).add(
+                    flagged, first, true_hit, true_first, seconds
+                )
+        if "poly continuous" in results and "poly 10 Hz" in results:
+            sampling_misses += int((results["poly continuous"] & ~results["poly 10 Hz"] & true_hit).sum())
+    seconds = time.perf_counter() - started
+    rows = {name: tally.row() for name, tally in tallies.items()}
+    report = {
+        "command": "polycheck safety-eval " + " ".join(sys.argv[2:] if _from_cli() else []),
+        "data": [str(p) for p in paths],
+        "cycles": sum(per_scene.values()),
+        "scenes": len(per_scene),
+        "horizon_s": horizon,
+        "plans_per_cycle": args.plans,
+        "sampling_misses": sampling_misses,
+        "skipped_overlapping_at_t0": overlapping_at_t0,
+        "seconds": round(seconds, 1),
+        "methods": rows,
+    }
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "safety_eval.json").write_text(json.dumps(report, indent=1) + "\n")
+    md = _table(report)
+    (out / "safety_eval.md").write_text(md)
+    _plot(report, out / "safety_eval.png")
+    print(md)
+    print(
+        f"wrote {out / 'safety_eval.json'}, {out / 'safety_eval.md'}, {out / 'safety_eval.png'} "
+        f"({seconds:.0f} s)"
+    )
+    return 0
+
+
+def _from_cli() -> bool:
+    return len(sys.argv) > 1 and sys.argv[1] == "safety-eval"
+
+
+def _table(report: dict[str, Any]) -> str:
+    lines = [
+        f"{report['cycles']} planning cycles in {report['scenes']} scenes, "
+        f"{report['plans_per_cycle']} plans each, "
+        f"horizon {report['horizon_s']:g} s; truth: certified check against the recorded futures "
+        f"({report['skipped_overlapping_at_t0']} cycles left out: the ego's recorded box already overlapped "
+        "another at t0).",
+        "",
+        "| method | recall | false-alarm rate | first-contact error median / p90 (s) | plans/s |",
+        "|---|---|---|---|---|",
+    ]
+    for name, r in report["methods"].items():
+        lines.append(
+            f"| {name} | {r['recall']:.3f} ({r['colliding']:,} colliding) | "
+            f"{r['false_alarm']:.3f} ({r['free']:,} free) | "
+            f"{r['first_time_error_median_s']:.3f} / {r['first_time_error_p90_s']:.3f} | "
+            f"{r['plans_per_s']:,.0f} |"
+        )
+    lines.append("")
+    lines.append(
+        f"Plans that the continuous check of the model's predictions flags but its 10 Hz sampling misses "
+        f"(truly "
+        f"colliding): {report['sampling_misses']:,}."
+    )
+    return "\n".join(lines) + "\n"
+
+
+def _plot(report: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5.5), dpi=130)
+    for name, r in report["methods"].items():
+        family = name.split(",")[0]
+        marker = {"poly continuous": "o", "poly 10 Hz": "s", "poly 2 Hz": "v", "CV continuous": "^"}.get(
+            family, "D"
+        )
+        if family.startswith("WP"):
+            marker = "P"
+        if family.startswith("poly probability"):
+            marker = "*"
+        ax.plot(r["false_alarm"], r["recall"], marker, ms=8, label=name)
+    ax.set_xlabel("false-alarm rate (share of truly free plans flagged)")
+    ax.set_ylabel("recall (share of truly colliding plans flagged)")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.set_title(f"Safety evaluation: {report['cycles']} planning cycles, {report['scenes']} scenes")
+    ax.legend(fontsize=7, loc="lower right", ncol=2)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+COMMAND = Command(
+    help="does the check catch what really happens? recall and false alarms of predicted-and-checked plans "
+    "against the recorded futures",
+    add_arguments=_arguments,
+    run=run,
+    extra="model",
+)
