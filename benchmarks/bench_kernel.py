@@ -1404,14 +1404,30 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="fewer repeats and rows; under a minute")
     parser.add_argument("--only", default=",".join(ALL_PARTS), help=f"comma-separated subset of {ALL_PARTS}")
     parser.add_argument("--threads", default="1,2", help="polycheck thread counts, e.g. 1,2")
-    parser.add_argument("--out", default=str(RESULTS), help="results folder")
+    parser.add_argument(
+        "--out",
+        default="out/benchmarks",
+        help="results folder (default out/benchmarks; benchmarks/results refreshes the committed figures)",
+    )
     parser.add_argument("--tag", default="", help="suffix of the output names (kernel<tag>.json, ...)")
     args = parser.parse_args()
     parts = {p.strip() for p in args.only.split(",") if p.strip()}
     unknown = parts - set(ALL_PARTS)
     if unknown:
         parser.error(f"--only: unknown {sorted(unknown)}; choose from {ALL_PARTS}")
-    threads = sorted({int(t) for t in args.threads.split(",")})
+    import numba
+
+    asked = sorted({int(t) for t in args.threads.split(",") if t.strip()})
+    threads = [t for t in asked if 1 <= t <= numba.config.NUMBA_NUM_THREADS]
+    if not threads:
+        parser.error(
+            f"--threads {args.threads}: this process can use 1..{numba.config.NUMBA_NUM_THREADS} threads"
+        )
+    if threads != asked:
+        print(
+            f"--threads: {sorted(set(asked) - set(threads))} skipped "
+            f"(this process has {numba.config.NUMBA_NUM_THREADS} cores)"
+        )
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     command = "python benchmarks/bench_kernel.py " + " ".join(sys.argv[1:])
@@ -1632,7 +1648,11 @@ def main() -> int:
     if scaling:
         plot_scaling(scaling, png_path, env)
     print_table(sections, all_rows)
-    print("\nTargets:")
+    print(
+        "\nTargets"
+        + (" (a --quick run: fewer repeats, not the published figures)" if args.quick else "")
+        + ":"
+    )
     for t in targets:
         print(
             f"  [{t['scene']}] {t['label']}: {fmt_value(t)} → "

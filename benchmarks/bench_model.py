@@ -79,7 +79,12 @@ def main() -> int:
     parser.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT)
     parser.add_argument("--actors", type=int, default=100)
     parser.add_argument("--quick", action="store_true", help="30 repeats instead of 300")
-    parser.add_argument("--out", type=Path, default=HERE / "results" / "model.json")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/benchmarks/model.json"),
+        help="result file (default out/benchmarks/model.json; the committed one is in benchmarks/results/)",
+    )
     args = parser.parse_args()
     repeats = 30 if args.quick else 300
     if args.checkpoint.is_file():

@@ -200,7 +200,12 @@ def main() -> int:
         default=len(os.sched_getaffinity(0)),
         help="server worker processes (default: one per core, the throughput setting)",
     )
-    parser.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "server.json")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out/benchmarks/server.json"),
+        help="result file (default out/benchmarks/server.json; the committed one: benchmarks/results/)",
+    )
     args = parser.parse_args()
     if args.quick:
         args.duration, args.soak = 5.0, 15.0
@@ -309,6 +314,8 @@ def main() -> int:
         )
     growth = 100 * soak["rss_growth"]
     lines += ["", f"soak RSS {soak['rss_start_mb']:.0f} -> {soak['rss_end_mb']:.0f} MB ({growth:+.1f} %)", ""]
+    if args.quick:
+        lines.append("(a --quick run: short load points, not the published figures)")
     for name, t in targets.items():
         lines.append(f"- {name}: {t['value']:.3g} (target {t['target']}): {'met' if t['met'] else 'NOT met'}")
     print("\n".join(lines))

@@ -104,9 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     md = (
         f"Made by `{meta['command']}` on {meta['date']} "
-        f"({meta['seconds']:.0f} s, {args.workers} processes):\n\n"
-        + table(counts)
-        + "\n"
+        f"({meta['seconds']:.0f} s, {args.workers} processes):\n\n" + table(counts) + "\n"
     )
     (out_dir / "certificate.md").write_text(md)
     print(md)

@@ -38,9 +38,9 @@ def _train_arguments(parser: argparse.ArgumentParser) -> None:
         help="split file (default: the committed list for the agent type, else a fresh 70/15/15)",
     )
     parser.add_argument("--head", default="poly", choices=("wp", "poly", "km"))
-    parser.add_argument("--degree", type=int, default=2, help="mean degree d of the poly head (1..4)")
+    parser.add_argument("--degree", type=int, default=2, help="mean degree d of the poly head (1..8)")
     parser.add_argument(
-        "--scale-degree", type=int, default=1, help="log-scale degree k of the poly head (0..2)"
+        "--scale-degree", type=int, default=1, help="log-scale degree k of the poly head (0..8)"
     )
     parser.add_argument("--modes", type=int, default=6)
     parser.add_argument("--horizon", type=float, default=4.0, help="seconds")
@@ -71,6 +71,17 @@ def _train(args: argparse.Namespace) -> int:
     from polycheck_model.network import ModelConfig
     from polycheck_model.training import TrainConfig, train
 
+    if not 1 <= args.degree <= 8 or not 0 <= args.scale_degree <= 8:
+        print(
+            f"polycheck train: --degree {args.degree} / --scale-degree {args.scale_degree}: "
+            "expected 1..8 / 0..8",
+            file=sys.stderr,
+        )
+        return 2
+    missing = [p for p in args.data if not Path(p).exists()]
+    if missing:
+        print(f"polycheck train: --data {missing[0]}: no such file or folder", file=sys.stderr)
+        return 2
     try:
         step = args.supervision_step if args.supervision_times is None else None
         if step is None and args.supervision_times is None:
@@ -209,7 +220,7 @@ def _experiments_arguments(parser: argparse.ArgumentParser) -> None:
         "--pedestrians",
         type=Path,
         default=None,
-        help="SinD pedestrian CSV folder (default ../shared/data/sind/sotif_sind/Data)",
+        help="SinD pedestrian CSV folder (default: the repo's data/sample/sind)",
     )
     parser.add_argument(
         "--runs",

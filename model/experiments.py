@@ -55,7 +55,7 @@ from polycheck_model.training import TrainConfig
 
 REPO_ROOT: Final = Path(__file__).resolve().parent.parent
 DEFAULT_VEHICLES: Final = REPO_ROOT / "data" / "sample" / "ngsim_tracks.csv.gz"
-DEFAULT_PEDESTRIANS: Final = REPO_ROOT.parent / "shared" / "data" / "sind" / "sotif_sind" / "Data"
+DEFAULT_PEDESTRIANS: Final = REPO_ROOT / "data" / "sample" / "sind"
 EXPERIMENTS: Final = ("table1", "table2", "table3", "table4", "figure5", "figure6")
 #: A vehicle is non-static (Fig. 3) when its recorded centroid moves at least this far over the horizon (m).
 NON_STATIC_TRAVEL_M: Final = 2.0

@@ -32,8 +32,18 @@ def _commands() -> dict[str, EntryPoint]:
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
+def _describe(entry: EntryPoint) -> str:
+    """The command's one-line help (command modules are light at import), or why it cannot load."""
+    try:
+        command = entry.load()
+    except ImportError as exc:
+        return f"(unavailable: {exc.name or exc})"
+    return str(getattr(command, "help", "")).split("\n")[0]
+
+
 def _usage(commands: dict[str, EntryPoint]) -> str:
-    names = "\n".join(f"  {name}" for name in sorted(commands))
+    width = max((len(name) for name in commands), default=0)
+    names = "\n".join(f"  {name.ljust(width)}  {_describe(commands[name])}" for name in sorted(commands))
     return (
         "usage: polycheck <command> [options]\n\n"
         f"commands:\n{names}\n\n"

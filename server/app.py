@@ -134,6 +134,26 @@ def _openapi(app: FastAPI) -> Callable[[], dict[str, Any]]:
     return build
 
 
+def _local_docs(app: FastAPI) -> None:
+    """``/docs`` with Swagger UI's files from the ``swagger-ui-bundle`` package (works offline)."""
+    import swagger_ui_bundle
+    from fastapi.openapi.docs import get_swagger_ui_html
+    from fastapi.staticfiles import StaticFiles
+    from starlette.responses import HTMLResponse
+
+    app.mount("/docs-static", StaticFiles(directory=swagger_ui_bundle.swagger_ui_path), name="docs-static")
+
+    @app.get("/docs", include_in_schema=False)
+    async def docs() -> HTMLResponse:
+        return get_swagger_ui_html(
+            openapi_url="/openapi.json",
+            title="polycheck API",
+            swagger_js_url="/docs-static/swagger-ui-bundle.js",
+            swagger_css_url="/docs-static/swagger-ui.css",
+            swagger_favicon_url="/docs-static/favicon-32x32.png",
+        )
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """Build the service's ASGI app (``uvicorn --factory polycheck_server.app:create_app``)."""
     settings = settings or Settings()
@@ -176,7 +196,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description="Collision checking of candidate ego plans against polynomial or waypoint predictions. "
         "POST bodies are JSON or msgpack (Content-Type); responses follow Accept.",
         lifespan=lifespan,
+        docs_url=None,  # served below from local files: the default page loads its scripts from a CDN
+        redoc_url=None,
     )
+    _local_docs(app)
     app.state.settings = settings
     app.state.metrics = metrics
     app.state.warmup = warmup

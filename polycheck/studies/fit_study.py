@@ -153,10 +153,11 @@ def _fit_rows(
     return rows
 
 
-def fit_window_set(ws: WindowSet, degrees: Sequence[int], workers: int = 1) -> None:
+def fit_window_set(ws: WindowSet, degrees: Sequence[int], workers: int = 1, progress: Any = None) -> None:
     """Fit every window at every degree and store the three rows' max corner errors in ``ws.errors``.
 
-    ``workers > 1`` spreads batches of windows over processes (spawned: no fork after numba starts).
+    ``workers > 1`` spreads batches of windows over processes (spawned: no fork after numba starts);
+    ``progress(n)`` is called after each batch of ``n`` fits.
     """
     chunk = 64
     jobs = [
@@ -168,10 +169,18 @@ def fit_window_set(ws: WindowSet, degrees: Sequence[int], workers: int = 1) -> N
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        results = []
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            results = list(pool.map(_fit_rows, jobs))
+            for job, rows in zip(jobs, pool.map(_fit_rows, jobs), strict=True):
+                results.append(rows)
+                if progress is not None:
+                    progress(len(job[0]))
     else:
-        results = [_fit_rows(job) for job in jobs]
+        results = []
+        for job in jobs:
+            results.append(_fit_rows(job))
+            if progress is not None:
+                progress(len(job[0]))
     for d in degrees:
         ws.errors[f"P{d}"] = {row: [] for row in ROWS}
     for job, rows in zip(jobs, results, strict=True):
@@ -360,8 +369,16 @@ def run_study(
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     sets = collect_windows(tracks, horizons)
+    try:
+        from tqdm import tqdm
+    except ImportError:  # the plot extra has no tqdm: no bar then
+        tqdm = None
+    total = sum(len(ws.times) for ws in sets.values()) * len(degrees)
+    bar = tqdm(total=total, unit="fit", desc="fit study") if tqdm is not None else None
     for ws in sets.values():
-        fit_window_set(ws, degrees, workers)
+        fit_window_set(ws, degrees, workers, None if bar is None else bar.update)
+    if bar is not None:
+        bar.close()
     results: dict[str, dict[str, Any]] = {}
     for (agent_type, horizon), ws in sorted(sets.items()):
         results.setdefault(agent_type, {})[f"{horizon:.1f}"] = summarise(ws)
@@ -390,6 +407,26 @@ def run_study(
     return summary
 
 
+def _positive_list(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated seconds, e.g. 4,8") from None
+    if not values or not all(v > 0 and np.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected positive seconds, e.g. 4,8")
+    return values
+
+
+def _degree_list(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated degrees, e.g. 2,3,4") from None
+    if not values or not all(0 <= v <= 8 for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: degrees must be in 0..8")
+    return values
+
+
 def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--data",
@@ -398,8 +435,15 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
         help="track tables, CommonRoad XML files, SinD CSVs or directories of them",
     )
     parser.add_argument("--out", default="out/fit-study", help="output directory")
-    parser.add_argument("--horizons", default="4,8", help="window lengths in seconds, comma separated")
-    parser.add_argument("--degrees", default="2,3,4", help="polynomial degrees, comma separated")
+    parser.add_argument(
+        "--horizons",
+        type=_positive_list,
+        default=[4.0, 8.0],
+        help="window lengths in seconds, comma separated",
+    )
+    parser.add_argument(
+        "--degrees", type=_degree_list, default=[2, 3, 4], help="polynomial degrees (0..8), comma separated"
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNGs (no matplotlib needed)")
     parser.add_argument(
         "--workers", type=int, default=None, help="processes for the fits (default: CPU count)"
@@ -410,9 +454,24 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import sys
+
     from polycheck.io import load_tracks
 
-    table = load_tracks(args.data)
+    missing = [p for p in args.data if not Path(p).exists()]
+    if missing:
+        print(f"polycheck fit-study: --data {missing[0]}: no such file or folder", file=sys.stderr)
+        return 2
+    if (args.workers is not None and args.workers < 1) or (
+        args.max_tracks is not None and args.max_tracks < 1
+    ):
+        print("polycheck fit-study: --workers and --max-tracks must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        table = load_tracks(args.data)
+    except ValueError as exc:
+        print(f"polycheck fit-study: --data: {exc}", file=sys.stderr)
+        return 2
     tracks = table.tracks()
     if args.max_tracks is not None and args.max_tracks < len(tracks):
         # an even spread over the table (it is sorted by scene), not just the first scene
@@ -420,8 +479,8 @@ def _run(args: argparse.Namespace) -> int:
     summary = run_study(
         tracks,
         Path(args.out),
-        horizons=[float(h) for h in args.horizons.split(",")],
-        degrees=[int(d) for d in args.degrees.split(",")],
+        horizons=args.horizons,
+        degrees=args.degrees,
         plots=not args.no_plots,
         source=" ".join(args.data),
         workers=args.workers if args.workers is not None else (os.cpu_count() or 1),

@@ -133,7 +133,11 @@ def test_openapi_documents_raw_body_routes(client: TestClient) -> None:
     ):
         assert name in schemas, name
     assert "$defs" not in json.dumps(spec)
-    assert client.get("/docs").status_code == 200
+    docs = client.get("/docs")
+    assert docs.status_code == 200
+    assert "cdn" not in docs.text.lower() and "/docs-static/swagger-ui-bundle.js" in docs.text  # works offline
+    for asset in ("swagger-ui-bundle.js", "swagger-ui.css"):
+        assert client.get(f"/docs-static/{asset}").status_code == 200
 
 
 def test_auth() -> None:
