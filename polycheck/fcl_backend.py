@@ -32,9 +32,9 @@ within ``tol`` after an instant ends the search there (a probe at ``t + tol`` on
 28 % too large between prisms of convex polygons), so the steps use half the distance (and at least
 :data:`GJK_MARGIN`, 0.2 mm, less) and a pair closer than that margin without a contact within ``tol`` is
 reported as a graze: the fcl backend's grazes are below 0.2 mm, the numba kernels' below ``V · tol · 2^-20``;
-its first contacts are late only where fcl's distance errs by more than half. Only where the heading rate is unbounded and
-the discs touch (a disc's heading never matters; other shapes' headings are kept above the floor) is an
-instant reported with the circumscribed-disc semantics.
+its first contacts are late only where fcl's distance errs by more than half. Only where the heading rate
+is unbounded and the discs touch (a disc's heading never matters; other shapes' headings are kept above
+the floor) is an instant reported with the circumscribed-disc semantics.
 
 **Clearance** (continuous): branch and bound over dyadic intervals — an interval's lower bound is
 ``d(mid) - V w / 2`` (or the disc bound), pruned once it cannot beat the best exact value by 1 cm; so the

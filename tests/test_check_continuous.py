@@ -201,7 +201,9 @@ def test_polynomial_plan_below_the_heading_floor_is_refused() -> None:
     mean[:, 3, 0] = 1.0
     mean[1, 3] = [-0.5, 1.0]  # plan 1: c = tau - 1/2 and s = 0: heading undefined at tau = 1/2
     plans = EgoPlans.from_polynomials(mean, 2.0, [4.0, 2.0])
-    pred = Predictions(np.zeros((1, 1, 4, 1)) + [[[[50.0], [0.0], [0.0], [1.0]]]], [[1.0]], [[4.0, 2.0]], 2.0)
+    still = np.zeros((1, 1, 4, 1))
+    still[0, 0, :, 0] = [50.0, 0.0, 0.0, 1.0]
+    pred = Predictions(still, [[1.0]], [[4.0, 2.0]], 2.0)
     with pytest.raises(ValueError, match=r"plans: plan 1: \|\(s, c\)\| = .* at t = 1 s .*heading floor"):
         check(pred, plans)
 
