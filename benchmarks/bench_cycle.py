@@ -51,18 +51,25 @@ def main(argv: list[str] | None = None) -> int:
     snapshot = take_snapshot(
         table, table.scene_ids[0], DEFAULT_T0, ego=DEFAULT_EGO, horizon_s=predictor.horizon_s
     )
-    settings = [(prob, t) for prob in (False, True) for t in threads]
-    samples: dict[tuple[bool, int], list[dict[str, float]]] = {s: [] for s in settings}
+    settings = [(extra, t) for extra in ("none", "clearance", "probability") for t in threads]
+    samples: dict[tuple[str, int], list[dict[str, float]]] = {s: [] for s in settings}
 
-    def run(prob: bool, t: int) -> dict[str, float]:
+    def run(setting: tuple[str, int]) -> dict[str, float]:
+        extra, t = setting
         return cyc.plan_cycle(
-            snapshot, lanes, predictor, n_plans=args.plans, probability=prob, threads=t
+            snapshot,
+            lanes,
+            predictor,
+            n_plans=args.plans,
+            probability=extra == "probability",
+            clearance=extra != "none",
+            threads=t,
         ).timing_ms
 
     info: dict[str, int] = {}
     for s in settings:  # warm-up (compile or load the kernels)
-        run(*s)
-    first = cyc.plan_cycle(snapshot, lanes, predictor, n_plans=args.plans, probability=False)
+        run(s)
+    first = cyc.plan_cycle(snapshot, lanes, predictor, n_plans=args.plans, probability=False, clearance=False)
     info = {
         "actors": first.predictions.n_actors,
         "modes": first.predictions.n_modes,
@@ -71,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     for _ in range(args.cycles):
         for s in settings:
-            samples[s].append(run(*s))
+            samples[s].append(run(s))
     seconds = time.perf_counter() - started
     lines = [
         f"The demo's cycle (US-101, t0 = {DEFAULT_T0:g} s, ego {DEFAULT_EGO}: {info['actors']} actors × "
@@ -79,21 +86,26 @@ def main(argv: list[str] | None = None) -> int:
         f"row, rows interleaved; `python benchmarks/bench_cycle.py --cycles {args.cycles} "
         f"--plans {args.plans}`.",
         "",
-        "| probability | check threads | " + " | ".join(f"{s} p50 / p99 ms" for s in STAGES) + " |",
+        "| check computes | check threads | " + " | ".join(f"{s} p50 / p99 ms" for s in STAGES) + " |",
         "|---|---|" + "---|" * len(STAGES),
     ]
     rows = []
-    for prob, t in settings:
+    label = {
+        "none": "first contacts only",
+        "clearance": "+ clearance (the demo's cost)",
+        "probability": "+ probability",
+    }
+    for extra, t in settings:
         cells = []
-        row = {"probability": prob, "threads": t}
+        row: dict[str, object] = {"check": extra, "threads": t}
         for stage in STAGES:
-            values = sorted(x[stage] for x in samples[(prob, t)])
+            values = sorted(x[stage] for x in samples[(extra, t)])
             p50 = statistics.median(values)
             p99 = values[min(len(values) - 1, int(0.99 * len(values)))]
             row[stage] = {"p50": p50, "p99": p99}
             cells.append(f"{p50:.1f} / {p99:.1f}")
         rows.append(row)
-        lines.append(f"| {'yes' if prob else 'no'} | {t} | " + " | ".join(cells) + " |")
+        lines.append(f"| {label[extra]} | {t} | " + " | ".join(cells) + " |")
     md = "\n".join(lines) + "\n"
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,7 @@ Each step runs the script that owns its table (its exact command is printed and 
 ``--out`` (default ``out/benchmarks``), then the page is written from the files there: ``--page`` (default
 ``OUT/README.md``). ``--page-only`` rebuilds the page from the files already in ``--out``. ``--only`` picks
 steps. Full-run durations measured on the 2-core VM: kernel 6 min, certificate 28 min (3,000 cases per
-family), cycle 1 min, safety 10 min, service 4 min, model inference 1 min, fit study 5 min, experiments
+family), cycle 1 min, safety 8 min, service 4 min, model inference 1 min, fit study 5 min, experiments
 33 min.
 """
 
@@ -27,6 +27,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
+JSON_TABLES = ("server", "model")  # steps whose script writes JSON only; the page renders their table
 
 
 @dataclass(frozen=True)
@@ -73,7 +74,7 @@ STEPS = (
     Step(
         "safety",
         "Safety evaluation: does the check catch what really happens?",
-        ("polycheck safety-eval --out {out}/safety_eval",),
+        ("polycheck safety-eval --every 1 --out {out}/safety_eval",),
         ("polycheck safety-eval --quick --out {out}/safety_eval",),
         "safety_eval/safety_eval.md",
         "Recall and false alarms of plans checked against predictions, the truth being the recorded futures.",
@@ -99,7 +100,7 @@ STEPS = (
         ("python benchmarks/bench_model.py --out {out}/model.json",),
         ("python benchmarks/bench_model.py --quick --out {out}/model.json",),
         "model.md",
-        "100 actors × 6 modes, one CPU thread, end to end.",
+        "100 actors × 6 modes, torch threads 1 and 2: the forward pass and the whole predict call.",
     ),
     Step(
         "fit",
@@ -134,14 +135,61 @@ def _json_table(out: Path, name: str) -> None:
             text = "\n".join(text)
     else:
         rows = data.get("results", [])
-        lines = ["| setting | p50 ms | p99 ms |", "|---|---|---|"]
+        machine = data.get("machine", {})
+        versions = ", ".join(f"{k} {v}" for k, v in data.get("versions", {}).items())
+        lines = [
+            f"{data.get('benchmark', '')}; target {data.get('target', '-')}; "
+            f"{machine.get('cpu', '?')}, {machine.get('cores', '?')} cores; {versions}.",
+            "",
+            "| torch threads | stage | median ms | p90 ms | min ms | repeats |",
+            "|---|---|---|---|---|---|",
+        ]
         for row in rows if isinstance(rows, list) else []:
-            label = ", ".join(f"{k} {v}" for k, v in row.items() if not isinstance(v, float))
-            p50 = row.get("p50_ms", row.get("median_ms", float("nan")))
-            p99 = row.get("p99_ms", float("nan"))
-            lines.append(f"| {label} | {p50:.2f} | {p99:.2f} |")
+            lines.append(
+                f"| {row.get('threads')} | {row.get('stage')} | {row.get('median_ms', float('nan')):.2f} | "
+                f"{row.get('p90_ms', float('nan')):.2f} | {row.get('min_ms', float('nan')):.2f} | "
+                f"{row.get('repeats')} |"
+            )
         text = "\n".join(lines)
     (out / f"{name}.md").write_text(str(text) + "\n")
+
+
+def _machine() -> str:
+    """The machine and the versions that matter to the figures, as one line."""
+    import os
+    from importlib import metadata
+
+    versions = []
+    for name in ("numpy", "numba", "python-fcl", "shapely", "torch", "fastapi", "uvicorn", "pydantic"):
+        try:
+            versions.append(f"{name} {metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            continue
+    cpu = platform.processor() or platform.machine()
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, " + ", ".join(versions)
+
+
+def _written(path: Path) -> str:
+    """When ``path`` was written: its last commit's date when committed unchanged, else its mtime."""
+    if not path.exists():
+        return "not run"
+    status = subprocess.run(
+        ["git", "status", "--porcelain", "--", str(path)], cwd=REPO, capture_output=True, text=True
+    )
+    if status.returncode == 0 and not status.stdout.strip():
+        log = subprocess.run(
+            ["git", "log", "-1", "--format=%cs", "--", str(path)], cwd=REPO, capture_output=True, text=True
+        )
+        if log.returncode == 0 and log.stdout.strip():
+            return log.stdout.strip() + " (its last commit)"
+    return time.strftime("%Y-%m-%d", time.gmtime(path.stat().st_mtime))
+
+
+def _relative(path: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(REPO))
+    except ValueError:
+        return str(path)
 
 
 def page(out: Path, steps: tuple[Step, ...], ran: dict[str, dict[str, object]]) -> str:
@@ -154,6 +202,8 @@ def page(out: Path, steps: tuple[Step, ...], ran: dict[str, dict[str, object]]) 
         "machine is a shared 2-core VM (timings vary by about ±30 % between runs; compare ratios within one "
         "run). Numbers quoted in the README come from these files.",
         "",
+        f"Page built {time.strftime('%Y-%m-%d')} on {_machine()}.",
+        "",
     ]
     for step in steps:
         info = ran.get(step.key, {})
@@ -161,20 +211,32 @@ def page(out: Path, steps: tuple[Step, ...], ran: dict[str, dict[str, object]]) 
         if not table_path.is_file() and step.committed and not info:
             table_path = REPO / step.committed  # the committed figures live with their figures
         lines += [f"## {step.title}", "", step.about, ""]
-        commands = info.get("commands") or [c.format(out=out) for c in step.full]
-        lines.append("Command: " + "; ".join(f"`{c}`" for c in commands))  # type: ignore[union-attr]
-        when = info.get("date") or (
-            time.strftime("%Y-%m-%d", time.gmtime(table_path.stat().st_mtime))
-            if table_path.exists()
-            else "not run"
-        )
-        lines.append(
-            f"Ran: {when}; {info.get('seconds', '?')} s; {platform.machine()}, "
-            f"Python {platform.python_version()}."
-        )
+        if info:
+            commands = info["commands"]
+            lines.append("Command: " + "; ".join(f"`{c}`" for c in commands))  # type: ignore[union-attr]
+            lines.append(
+                f"Ran: {info.get('date')}; {info.get('seconds', '?')} s"
+                + (" (--quick: not the published figures)" if info.get("quick") else "")
+                + f"; {_machine()}."
+            )
+        else:  # a committed table: it was made before this page; its own header says how, where possible
+            lines.append("Command of the full run: " + "; ".join(f"`{c.format(out=out)}`" for c in step.full))
+            source = table_path.with_suffix(".json")
+            from_json = step.key in JSON_TABLES and source.is_file()  # the page made the table: date the JSON
+            when = _written(source if from_json else table_path)
+            lines.append(
+                f"Table file: `{_relative(table_path)}`"
+                + (f" (from `{source.name}`)" if from_json else "")
+                + f", written {when}; the command, machine and versions "
+                "of that run are in the table's own header where the script records them."
+            )
         lines.append("")
         if table_path.is_file():
-            lines.append(table_path.read_text().strip())
+            # the table's own headings go under this section's
+            lines += [
+                "##" + line if line.startswith("#") else line
+                for line in table_path.read_text().strip().splitlines()
+            ]
         else:
             lines.append(f"(no `{step.table}` in `{out}`: run the step)")
         lines.append("")
@@ -219,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
                 "ok": ok,
             }
             log_path.write_text(json.dumps(ran, indent=1) + "\n")
-    for name in ("server", "model"):
+    for name in JSON_TABLES:
         _json_table(args.out, name)
     target = args.page or args.out / "README.md"
     target.write_text(page(args.out, tuple(STEPS), ran))

@@ -77,6 +77,7 @@ def plan_cycle(
     n_plans: int = 600,
     sampling: Sampling | None = None,
     probability: bool = True,
+    clearance: bool = True,
     cost: Cost | None = None,
     max_probability: float | None = None,
     url: str | None = None,
@@ -94,6 +95,7 @@ def plan_cycle(
         n_plans: plans to keep (of the sampled grid).
         sampling: the grid (its horizon defaults to the predictor's).
         probability: also compute the collision-probability lower bound.
+        clearance: also compute each plan's clearance (the cost's clearance term needs it).
         cost, max_probability: the choice (:func:`polycheck.planning.choose`).
         url, token: check by ``POST /v1/check`` to this service instead of in process.
         keep_request: build the ``/v1/check`` body of the cycle (``Cycle.request``) even in process (it is
@@ -110,7 +112,7 @@ def plan_cycle(
     plans = sample_plans(ego, lanes, sampling=config, max_plans=n_plans)
     t2 = time.perf_counter()
     timing["sample"] = 1e3 * (t2 - t1)
-    options: dict[str, Any] = {"probability": probability, "clearance": True}
+    options: dict[str, Any] = {"probability": probability, "clearance": clearance}
     types = {a.id: a.agent_type for a in snapshot.actors}
     plan_ids = [f"p{i}" for i in range(len(plans))]
     body: dict[str, Any] = {}
@@ -119,7 +121,7 @@ def plan_cycle(
     else:
         body = check_request(pred, plans.plans, actor_types=types, plan_ids=plan_ids, **options)
         answer = post_check(url, body, token)
-        result = result_from_response(answer, pred.ids, pred.n_modes, clearance=True)
+        result = result_from_response(answer, pred.ids, pred.n_modes, clearance=clearance)
     t3 = time.perf_counter()
     timing["check"] = 1e3 * (t3 - t2)
     chosen = choose(result, plans, cost, max_probability)

@@ -69,6 +69,12 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cycles", type=int, default=1, help="planning cycles at 10 Hz (default 1)")
     parser.add_argument("--no-probability", action="store_true", help="skip the collision-probability bound")
     parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="numba threads of the in-process check (default: every core)",
+    )
+    parser.add_argument(
         "--max-probability",
         type=float,
         default=None,
@@ -240,6 +246,7 @@ def _summary(
         "cycles": len(cycles),
         "latency_ms": latency,
         "checked_by": args.url or "in process",
+        "check_threads": None if args.url else (args.threads or _cores()),
         "files": wrote,
     }
 
@@ -267,6 +274,25 @@ def _print_table(cycle: Any, summary: dict[str, Any]) -> None:
         )
 
 
+def _cores() -> int:
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+def _kernels_cached() -> bool:
+    """Whether numba's on-disk cache already holds the contact kernel (reads numba's cache locator; on
+    any surprise from numba's internals the answer is False, which only costs a notice)."""
+    try:
+        from polycheck.kernels.collide import contact_parallel, contact_serial
+
+        return all(
+            Path(k._cache._cache_file._index_path).exists() for k in (contact_serial, contact_parallel)
+        )
+    except Exception:
+        return False
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the demo; 0 on success, 2 on a bad input (one line on stderr)."""
     try:
@@ -277,10 +303,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import numba
     from tqdm import tqdm
 
     if args.plans < 1 or args.cycles < 1:
         raise DemoError("--plans and --cycles must be >= 1")
+    if args.threads is not None and not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
+        raise DemoError(
+            f"--threads {args.threads}: expected 1..{numba.config.NUMBA_NUM_THREADS} (this machine)"
+        )
     if args.max_probability is not None and not 0.0 <= args.max_probability <= 1.0:
         raise DemoError(f"--max-probability {args.max_probability}: expected a probability in [0, 1]")
     if args.checkpoint is not None and not args.checkpoint.exists():
@@ -317,6 +348,11 @@ def _run(args: argparse.Namespace) -> int:
         f"polycheck demo: {scene_id} at t0 = {t0:g} s, ego {ego}, {len(snapshot.actors)} other actors; "
         f"writing to {out}/"
     )
+    if not _kernels_cached():
+        print(
+            "compiling the collision kernels: about 2.5 min on 2 cores, once per install "
+            "(numba caches them for later runs)"
+        )
     state = None
     records: list[dict[str, float]] = []
     first = None
@@ -334,6 +370,7 @@ def _run(args: argparse.Namespace) -> int:
                 url=args.url,
                 token=args.token,
                 keep_request=c == 0,
+                threads=args.threads,
             )
             if first is None:
                 first = cycle
@@ -364,7 +401,9 @@ def _run(args: argparse.Namespace) -> int:
     timing = first.timing_ms
     print(
         f"\nfirst cycle: predict {timing['predict']:.1f} ms, sample {timing['sample']:.1f} ms, "
-        f"check {timing['check']:.1f} ms, choose {timing['choose']:.1f} ms ({summary['checked_by']}); "
+        f"check {timing['check']:.1f} ms, choose {timing['choose']:.1f} ms ({summary['checked_by']}"
+        + ("" if args.url else f", {summary['check_threads']} threads")
+        + "); "
         f"{summary['collision_free']} of {len(first.plans)} plans collision-free; "
         f"chosen {summary['chosen']['id']}: "
         f"{summary['chosen']['reason']}"

@@ -212,7 +212,9 @@ def scene_gif(cycle: Cycle, lanes: LaneMap | None, path: Path, step: float = 0.2
 
     st = cycle.state
     frame = _Frame(st.x, st.y, st.yaw)
-    fig, ax = plt.subplots(figsize=(10, 3.2), dpi=90)
+    # the view is about 125 m x 26 m: a figure of that shape, margins only for the title and labels
+    fig, ax = plt.subplots(figsize=(12, 3.3), dpi=90)
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.88, bottom=0.17)
     pred, plans = cycle.predictions, cycle.plans
     k = cycle.choice.index
     times = np.arange(0.0, pred.horizon + 1e-9, step)
@@ -257,10 +259,13 @@ def scene_gif(cycle: Cycle, lanes: LaneMap | None, path: Path, step: float = 0.2
         ax.set_xlim(VIEW[0], VIEW[1] + 15)
         ax.set_ylim(VIEW[2], VIEW[3])
         ax.set_aspect("equal")
+        ax.set_xlabel("metres along the ego's heading at t0", fontsize=9)
+        ax.set_ylabel("metres to its left", fontsize=9)
+        ax.tick_params(labelsize=8)
         ax.set_title(
-            f"t = {t:.1f} s   recorded (grey), most probable predicted mode (orange), "
+            f"t = {t:.1f} s    recorded (grey), most probable predicted mode (orange outline), "
             "ego on its chosen plan (blue)",
-            fontsize=8,
+            fontsize=10,
         )
 
     anim = FuncAnimation(fig, draw, frames=len(times))

@@ -21,8 +21,9 @@ share of truly colliding plans flagged; **false-alarm rate**: the share of truly
 ``poly continuous`` flags but ``poly 10 Hz`` misses (same predictions) come from sampling in time.
 
 ``--quick`` takes a few scenes; the default takes every scene of the data (the NGSIM and SinD CommonRoad
-files of ``../shared/data`` when present, else the repository's sample), a ``t0`` every ``--every`` seconds
-and up to ``--egos`` egos per ``t0``. ``--data`` takes any track table (CSV/Parquet) or CommonRoad files.
+files of ``../shared/data`` when present, else the repository's sample) but those the shipped model trained
+on (``--include-train`` keeps them), a ``t0`` every ``--every`` seconds and up to ``--egos`` egos per
+``t0``. ``--data`` takes any track table (CSV/Parquet) or CommonRoad files.
 Writes ``safety_eval.json``, ``safety_eval.md`` and ``safety_eval.png`` to ``--out``.
 """
 
@@ -44,6 +45,7 @@ from polycheck.cli import Command
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "data"
 WP_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "wp.pt"
+SPLITS = Path(__file__).resolve().parent / "splits" / "ngsim_vehicles.json"
 THRESHOLDS = (0.01, 0.05, 0.2)
 CONFIDENCES = (None, 0.9, 0.99)
 
@@ -67,6 +69,11 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--egos", type=int, default=2, help="egos per instant (default 2)")
     parser.add_argument("--plans", type=int, default=300, help="plans per instant (default 300)")
     parser.add_argument("--scenes", type=int, default=None, help="at most this many scenes")
+    parser.add_argument(
+        "--include-train",
+        action="store_true",
+        help="also the scenes the shipped model trained on (default: left out, see model/splits)",
+    )
     parser.add_argument(
         "--truth-as-prediction",
         action="store_true",
@@ -218,6 +225,10 @@ def _run(args: argparse.Namespace) -> int:
     )
     history, horizon = predictor.history_s, predictor.horizon_s
     scenes = list(table.scene_ids)
+    trained: set[str] = set()
+    if not args.include_train and not args.truth_as_prediction and SPLITS.is_file():
+        trained = {k for k, v in json.loads(SPLITS.read_text())["scenes"].items() if v == "train"}
+        scenes = [s for s in scenes if s not in trained]
     if args.quick:
         scenes = scenes[:: max(1, len(scenes) // 6)][:6]
     if args.scenes is not None:
@@ -315,6 +326,7 @@ def _run(args: argparse.Namespace) -> int:
         "data": [str(p) for p in paths],
         "cycles": sum(per_scene.values()),
         "scenes": len(per_scene),
+        "left_out_train_scenes": sorted(s for s in trained if s in set(table.scene_ids)),
         "horizon_s": horizon,
         "plans_per_cycle": args.plans,
         "sampling_misses": sampling_misses,
@@ -342,7 +354,8 @@ def _from_cli() -> bool:
 
 def _table(report: dict[str, Any]) -> str:
     lines = [
-        f"{report['cycles']} planning cycles in {report['scenes']} scenes, "
+        f"{report['cycles']} planning cycles in {report['scenes']} scenes "
+        f"(the {len(report['left_out_train_scenes'])} NGSIM scenes the shipped model trained on left out), "
         f"{report['plans_per_cycle']} plans each, "
         f"horizon {report['horizon_s']:g} s; truth: certified check against the recorded futures "
         f"({report['skipped_overlapping_at_t0']} cycles left out: the ego's recorded box already overlapped "
@@ -367,30 +380,71 @@ def _table(report: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+_FAMILY_COLOURS = {
+    "poly continuous": "tab:blue",
+    "poly 10 Hz": "tab:cyan",
+    "poly 2 Hz": "tab:purple",
+    "WP 10 Hz": "tab:green",
+    "CV continuous": "tab:red",
+    "poly probability": "tab:orange",
+}
+
+
 def _plot(report: dict[str, Any], path: Path) -> None:
+    """Recall against false alarms: one colour per prediction and sampling, one marker per variant (plain,
+    the two confidence inflations, probability thresholds), each family joined by a line."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
-    fig, ax = plt.subplots(figsize=(8, 5.5), dpi=130)
+    fig, ax = plt.subplots(figsize=(8.5, 5.8), dpi=130)
+    families: dict[str, list[tuple[float, float, str]]] = {}
     for name, r in report["methods"].items():
-        family = name.split(",")[0]
-        marker = {"poly continuous": "o", "poly 10 Hz": "s", "poly 2 Hz": "v", "CV continuous": "^"}.get(
-            family, "D"
-        )
-        if family.startswith("WP"):
-            marker = "P"
-        if family.startswith("poly probability"):
-            marker = "*"
-        ax.plot(r["false_alarm"], r["recall"], marker, ms=8, label=name)
+        if not (math.isfinite(r["recall"]) and math.isfinite(r["false_alarm"])):
+            continue
+        if name.startswith("poly probability"):
+            family, variant = "poly probability", name.split(">=")[-1].strip()
+        else:
+            family, _, variant = name.partition(", ")
+        families.setdefault(family, []).append((r["false_alarm"], r["recall"], variant))
+    markers = {"": "o", "alpha 0.9": "s", "alpha 0.99": "^"}
+    for family, points in families.items():
+        colour = _FAMILY_COLOURS.get(family, "0.3")
+        points.sort()
+        ax.plot([p[0] for p in points], [p[1] for p in points], "-", color=colour, lw=1.0, alpha=0.6)
+        for fa, rec, variant in points:
+            if family == "poly probability":
+                ax.plot(fa, rec, "*", color=colour, ms=11, mec="k", mew=0.4)
+                ax.annotate(
+                    f"P ≥ {variant}", (fa, rec), xytext=(6, -10), textcoords="offset points", fontsize=7
+                )
+            else:
+                ax.plot(fa, rec, markers.get(variant, "D"), color=colour, ms=8, mec="k", mew=0.4)
+    handles = [Line2D([], [], color=_FAMILY_COLOURS.get(f, "0.3"), lw=2.5, label=f) for f in families]
+    handles += [
+        Line2D([], [], ls="", marker=m, color="0.5", mec="k", ms=7, label=v or "as predicted")
+        for v, m in markers.items()
+    ]
+    handles.append(
+        Line2D([], [], ls="", marker="*", color="0.5", mec="k", ms=10, label="probability threshold")
+    )
     ax.set_xlabel("false-alarm rate (share of truly free plans flagged)")
     ax.set_ylabel("recall (share of truly colliding plans flagged)")
     ax.set_xlim(0, 1)
-    ax.set_ylim(0, 1.02)
+    low = min((r["recall"] for r in report["methods"].values() if math.isfinite(r["recall"])), default=0.0)
+    ax.set_ylim(max(0.0, math.floor((low - 0.05) * 20) / 20), 1.005)
     ax.grid(alpha=0.3)
     ax.set_title(f"Safety evaluation: {report['cycles']} planning cycles, {report['scenes']} scenes")
-    ax.legend(fontsize=7, loc="lower right", ncol=2)
+    ax.legend(
+        handles=handles,
+        fontsize=8,
+        loc="lower right",
+        ncol=2,
+        title="colour: prediction; marker: variant",
+        title_fontsize=8,
+    )
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -164,7 +164,8 @@ class PlanSet:
 
     def label(self, i: int) -> str:
         """A short description of plan ``i``."""
-        return f"{self.lane[i]} {self.offset[i]:+.1f} m in {self.lateral_time[i]:g} s, {self.profile[i]}"
+        off = "" if abs(self.offset[i]) < 0.05 else f" {self.offset[i]:+.1f} m"
+        return f"to {self.lane[i]} lane centre{off} in {self.lateral_time[i]:g} s, {self.profile[i]}"
 
 
 # -- profiles ---------------------------------------------------------------------------------------------
@@ -370,53 +371,61 @@ def sample_plans(
     zeros = np.zeros(n_lat)
     D, Dv, Da, _ = _evaluate(_quintics(d0, dd0, 0.0, targets, zeros, zeros, T_lat), T_lat, t)  # (n_lat, K)
 
-    # the path is looked up once per longitudinal profile; offsets broadcast over it: (n_lat, n_lon, K)
+    # the path is looked up once per longitudinal profile; every (lateral, longitudinal) pair is then
+    # mapped and checked in one compiled pass
     xr, yr, hr = path.frame(s0 + S)
     kr = path.curvature(s0 + S)
-    d3, dv3, da3 = D[:, None, :], Dv[:, None, :], Da[:, None, :]
-    x = (xr[None] - d3 * np.sin(hr)[None]).reshape(total, -1)
-    y = (yr[None] + d3 * np.cos(hr)[None]).reshape(total, -1)
     # the Frenet round trip of the ego's own position is off by millimetres (projection on segments,
     # mapping with interpolated headings): shift every plan so that it starts exactly at the ego
     (x_start,), (y_start,), _ = path.to_world([s0], [d0])
-    x = x + (state.x - float(x_start))
-    y = y + (state.y - float(y_start))
-    yaw, curvature, speed, lat_acc = (
-        q.reshape(total, -1) for q in _kinematics(hr[None], kr[None], V[None], A[None], d3, dv3, da3)
+    inf = math.inf
+    limit_values = np.array(
+        [
+            inf if lim.max_accel is None else lim.max_accel,
+            inf if lim.max_decel is None else lim.max_decel,
+            inf if lim.max_jerk is None else lim.max_jerk,
+            inf if lim.max_curvature is None else lim.max_curvature,
+            inf if lim.max_lateral_accel is None else lim.max_lateral_accel,
+            lim.curvature_min_speed,
+        ]
     )
-    s_all = np.broadcast_to(S[None], (n_lat, n_lon, S.shape[1])).reshape(total, -1)
-    d_all = np.broadcast_to(D[:, None], (n_lat, n_lon, D.shape[1])).reshape(total, -1)
-    v_all = np.broadcast_to(V[None], (n_lat, n_lon, V.shape[1])).reshape(total, -1)
-    accel = np.broadcast_to(A[None], (n_lat, n_lon, A.shape[1])).reshape(total, -1)
-    jerk = np.broadcast_to(J[None], (n_lat, n_lon, J.shape[1])).reshape(total, -1)
-    dropped: dict[str, int] = {}
-    keep = np.ones(total, dtype=bool)
+    from polycheck.kernels.profiles import frenet_candidates
 
-    def drop(reason: str, bad: NDArrayBool | np.bool_) -> None:
-        new = np.asarray(bad) & keep
-        if new.any():
-            dropped[reason] = dropped.get(reason, 0) + int(new.sum())
-            keep[new] = False
-
-    drop("reverses", (v_all < -0.05).any(axis=1))
-    if lim.max_accel is not None:
-        drop(f"acceleration > {lim.max_accel:g} m/s²", (accel > lim.max_accel + 1e-9).any(axis=1))
-    if lim.max_decel is not None:
-        drop(f"braking > {lim.max_decel:g} m/s²", (accel < -lim.max_decel - 1e-9).any(axis=1))
-    if lim.max_jerk is not None:
-        drop(f"|jerk| > {lim.max_jerk:g} m/s³", (np.abs(jerk) > lim.max_jerk + 1e-9).any(axis=1))
-    moving = speed > lim.curvature_min_speed
-    if lim.max_curvature is not None:
-        drop(
-            f"|curvature| > {lim.max_curvature:g} 1/m",
-            (moving & (np.abs(curvature) > lim.max_curvature)).any(axis=1),
-        )
-    if lim.max_lateral_accel is not None:
-        drop(
-            f"|lateral acceleration| > {lim.max_lateral_accel:g} m/s²",
-            (moving & (np.abs(lat_acc) > lim.max_lateral_accel)).any(axis=1),
-        )
-    rows = np.flatnonzero(keep)
+    out = np.empty((total, 6, t.shape[0]))
+    reason = np.empty(total)
+    xr, yr, hr, kr, V, A, J, D, Dv, Da = (
+        np.ascontiguousarray(q, dtype=np.float64) for q in (xr, yr, hr, kr, V, A, J, D, Dv, Da)
+    )
+    frenet_candidates(
+        xr,
+        yr,
+        hr,
+        kr,
+        V,
+        A,
+        J,
+        D,
+        Dv,
+        Da,
+        limit_values,
+        state.x - float(x_start),
+        state.y - float(y_start),
+        out,
+        reason,
+    )
+    names = {
+        1: "reverses",
+        2: f"acceleration > {lim.max_accel:g} m/s²" if lim.max_accel is not None else "",
+        3: f"braking > {lim.max_decel:g} m/s²" if lim.max_decel is not None else "",
+        4: f"|jerk| > {lim.max_jerk:g} m/s³" if lim.max_jerk is not None else "",
+        5: f"|curvature| > {lim.max_curvature:g} 1/m" if lim.max_curvature is not None else "",
+        6: f"|lateral acceleration| > {lim.max_lateral_accel:g} m/s²"
+        if lim.max_lateral_accel is not None
+        else "",
+    }
+    codes, counts = np.unique(reason[reason > 0], return_counts=True)
+    dropped: dict[str, int] = {names[int(c)]: int(n) for c, n in zip(codes, counts, strict=True)}
+    rows = np.flatnonzero(reason == 0)
     if rows.size == 0:
         raise ValueError(f"sample_plans: every one of the {total} candidates breaks a limit: {dropped}")
     if max_plans is not None and rows.size > max_plans:
@@ -427,19 +436,20 @@ def sample_plans(
         rows = rows[pick]
     lat_index = rows // n_lon
     lon_index = rows % n_lon
-    poses = np.stack([x[rows], y[rows], yaw[rows]], axis=-1)
+    kept = out[rows]
+    poses = np.ascontiguousarray(np.stack([kept[:, 0], kept[:, 1], kept[:, 2]], axis=-1))
     plans = EgoPlans.from_waypoints(t, poses, [state.length, state.width], state.ref_offset)
     return PlanSet(
         plans=plans,
         times=t,
         poses=poses,
-        s=s_all[rows],
-        d=d_all[rows],
-        speed=speed[rows],
-        accel=accel[rows],
-        jerk=jerk[rows],
-        lateral_accel=lat_acc[rows],
-        curvature=curvature[rows],
+        s=S[lon_index],
+        d=D[lat_index],
+        speed=kept[:, 3],
+        accel=A[lon_index],
+        jerk=J[lon_index],
+        lateral_accel=kept[:, 5],
+        curvature=kept[:, 4],
         lane=tuple(lateral[i][0] for i in lat_index),
         lane_offset=np.array([lateral[i][1] for i in lat_index]),
         offset=np.array([lateral[i][2] for i in lat_index]),

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from polycheck import check
 from polycheck.io.commonroad import load_commonroad
+from polycheck.kernels.profiles import frenet_candidates
 from polycheck.lanes import LaneMap
 from polycheck.planning import (
     Cost,
@@ -19,6 +20,7 @@ from polycheck.planning import (
     Limits,
     Sampling,
     _evaluate,
+    _kinematics,
     _quartics,
     _quintics,
     choose,
@@ -143,6 +145,53 @@ def test_sampled_plans_respect_the_limits(speed: float, accel: float, yaw: float
     assert np.all(plans.accel <= limits.max_accel + 1e-9) and np.all(plans.accel >= -limits.max_decel - 1e-9)  # type: ignore[operator]
     assert np.all(np.abs(plans.jerk) <= limits.max_jerk + 1e-9)  # type: ignore[operator]
     assert np.all(plans.speed >= -1e-6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), tight=st.booleans())
+def test_frenet_kernel_matches_the_numpy_reference(seed: int, tight: bool) -> None:
+    """The compiled candidate pass equals the broadcast numpy kinematics (``_kinematics``), and its drop
+    reason is the first limit, in the documented order, that any instant breaks."""
+    rng = np.random.default_rng(seed)
+    n_lat, n_lon, k_len = 3, 4, 9
+    xr, yr = rng.normal(0, 50, (2, n_lon, k_len))
+    hr = rng.uniform(-math.pi, math.pi, (n_lon, k_len))
+    kr = rng.normal(0, 0.05, (n_lon, k_len))
+    v = rng.uniform(-0.2, 30.0, (n_lon, k_len))
+    v[0, :3] = 0.0  # standing still: curvature 0 by convention
+    a, jerk = rng.normal(0, 3, (2, n_lon, k_len))
+    d, dv, da = rng.normal(0, [[[2.0]], [[1.0]], [[1.0]]], (3, n_lat, k_len))
+    limits = np.array([2.0, 4.0, 5.0, 0.2, 3.0, 1.0]) if tight else np.array([np.inf] * 5 + [1.0])
+    out = np.empty((n_lat * n_lon, 6, k_len))
+    reason = np.empty(n_lat * n_lon)
+    frenet_candidates(xr, yr, hr, kr, v, a, jerk, d, dv, da, limits, 1.5, -2.5, out, reason)
+
+    yaw, curv, speed, lat = (
+        q.reshape(n_lat * n_lon, k_len)
+        for q in _kinematics(hr[None], kr[None], v[None], a[None], d[:, None], dv[:, None], da[:, None])
+    )
+    x = (xr[None] - d[:, None] * np.sin(hr)[None]).reshape(-1, k_len) + 1.5
+    y = (yr[None] + d[:, None] * np.cos(hr)[None]).reshape(-1, k_len) - 2.5
+    for got, want in zip(out.transpose(1, 0, 2), (x, y, yaw, speed, curv, lat), strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)
+
+    lon = lambda q: np.repeat(q[None], n_lat, axis=0).reshape(-1, k_len)  # noqa: E731
+    moving = speed > limits[5]
+    broken = [
+        (lon(v) < -0.05).any(axis=1),
+        (lon(a) > limits[0] + 1e-9).any(axis=1),
+        (lon(a) < -limits[1] - 1e-9).any(axis=1),
+        (np.abs(lon(jerk)) > limits[2] + 1e-9).any(axis=1),
+    ]
+    broken += [
+        (moving & (np.abs(curv) > limits[3])).any(axis=1),
+        (moving & (np.abs(lat) > limits[4])).any(axis=1),
+    ]
+    want_reason = np.zeros(n_lat * n_lon)
+    for row in range(n_lat * n_lon):
+        codes = [c + 1 for c in range(6) if broken[c][row]]
+        want_reason[row] = codes[0] if codes else 0
+    np.testing.assert_array_equal(reason, want_reason)
 
 
 def test_limits_drop_and_count(lanes: LaneMap) -> None:

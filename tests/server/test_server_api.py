@@ -135,7 +135,8 @@ def test_openapi_documents_raw_body_routes(client: TestClient) -> None:
     assert "$defs" not in json.dumps(spec)
     docs = client.get("/docs")
     assert docs.status_code == 200
-    assert "cdn" not in docs.text.lower() and "/docs-static/swagger-ui-bundle.js" in docs.text  # works offline
+    # works offline: no CDN, the assets come from the service
+    assert "cdn" not in docs.text.lower() and "/docs-static/swagger-ui-bundle.js" in docs.text
     for asset in ("swagger-ui-bundle.js", "swagger-ui.css"):
         assert client.get(f"/docs-static/{asset}").status_code == 200
 
