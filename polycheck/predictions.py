@@ -36,6 +36,57 @@ from polycheck.shapes import Box, Shape, as_shape, extent_of
 
 POLY, WAYPOINTS = 0, 1
 PROBABILITY_SUM_SLACK = 1e-6
+#: Laplace scales must lie in [SCALE_MIN, SCALE_MAX] metres (log-scale polynomials: their Bernstein control
+#: points over the horizon): beyond, ``exp`` and the probability integrals overflow or underflow.
+SCALE_MIN = 1e-30
+SCALE_MAX = 1e6
+
+
+def _bernstein_rows(coef: NDArrayFloat) -> NDArrayFloat:
+    """``(..., k + 1)`` Bernstein control points on tau in [0, 1] of power coefficients ``(..., k + 1)``:
+    the polynomial lies between their minimum and maximum there."""
+    k = coef.shape[-1] - 1
+    if k == 0:
+        return coef
+    import math
+
+    m = np.zeros((k + 1, k + 1))
+    for i in range(k + 1):
+        for j in range(i + 1):
+            m[i, j] = math.comb(i, j) / math.comb(k, j)
+    return np.asarray(coef @ m.T)
+
+
+def check_log_scale(name: str, log_scale: NDArrayFloat) -> None:
+    """Raise ``ValueError`` naming the entry if a log-scale row ``(..., C, k + 1)`` lets ``b = exp(...)``
+    leave ``[SCALE_MIN, SCALE_MAX]`` over tau in [0, 1] (bounded by its Bernstein control points)."""
+    if log_scale.size == 0:
+        return
+    points = _bernstein_rows(log_scale)
+    lo, hi = float(np.log(SCALE_MIN)), float(np.log(SCALE_MAX))
+    for bad, word, limit in (
+        (points.max(axis=-1) > hi, "above", SCALE_MAX),
+        (points.min(axis=-1) < lo, "below", SCALE_MIN),
+    ):
+        if bad.any():
+            index = first_true_index(bad)
+            value = float(points[index].max() if word == "above" else points[index].min())
+            size = f"{np.exp(value):.3g} m" if abs(value) < 700 else f"exp({value:.4g}) m"
+            raise ValueError(
+                f"{name}{format_index(index)}: the scale b = exp(log_scale) reaches about {size}, "
+                f"{word} the {'largest' if word == 'above' else 'smallest'} scale {limit:g} m"
+            )
+
+
+def check_scales(name: str, scales: NDArrayFloat) -> None:
+    """Raise ``ValueError`` naming the entry if a Laplace scale is not within ``[SCALE_MIN, SCALE_MAX]``."""
+    bad = ~((scales >= SCALE_MIN) & (scales <= SCALE_MAX))
+    if bad.any():
+        index = first_true_index(bad)
+        raise ValueError(
+            f"{name}{format_index(index)} = {float(scales[index])!r}: expected a scale in "
+            f"[{SCALE_MIN:g}, {SCALE_MAX:g}] metres"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,6 +205,7 @@ class Predictions:
                 )
             if not 1 <= ls.shape[-1] <= basis.MAX_DEGREE + 1:
                 raise ValueError(f"log_scale: degree must be in 0..{basis.MAX_DEGREE}, got shape {ls.shape}")
+            check_log_scale("log_scale", ls[:, :, :2])
         self._init_common(prob, extent, scale_frame, ids, shapes, n_actors, n_modes)
         self._kind = np.zeros((n_actors, n_modes), dtype=np.int64)
         self._mean = mean_arr
@@ -252,9 +304,7 @@ class Predictions:
         sc = None
         if scales is not None:
             sc = as_float_array("scales", scales, shape=(n_actors, n_modes, t.shape[0], 2), copy=True)
-            if (sc <= 0).any():
-                index = first_true_index(sc <= 0)
-                raise ValueError(f"scales{format_index(index)} = {float(sc[index])!r}: expected > 0 (metres)")
+            check_scales("scales", sc)
         self._kind = np.full((n_actors, n_modes), WAYPOINTS, dtype=np.int64)
         self._mean = np.zeros((n_actors, n_modes, 4, 1))
         self._mean[..., 3, 0] = 1.0
@@ -331,6 +381,7 @@ class Predictions:
                         f"actors[{a}].modes[{m}].log_scale: expected shape (C, k + 1), C in (2, 4), "
                         f"got {ls.shape}"
                     )
+                check_log_scale(f"actors[{a}].modes[{m}].log_scale", ls[:2])
                 log_scales[(a, m)] = ls
                 ls_size = max(ls_size, ls.shape[1])
                 ls_components.add(ls.shape[0])
@@ -346,9 +397,7 @@ class Predictions:
             sc = None
             if mode.scales is not None:
                 sc = as_float_array(f"{name}.scales", mode.scales, shape=(t.shape[0], 2))
-                if (sc <= 0).any():
-                    i = first_true_index(sc <= 0)
-                    raise ValueError(f"{name}.scales{format_index(i)} = {float(sc[i])!r}: expected > 0")
+                check_scales(f"{name}.scales", sc)
             wp[(a, m)] = (t, unwrapped, sc)
             n_points = max(n_points, t.shape[0])
 

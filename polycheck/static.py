@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from polycheck._typing import NDArrayFloat
-from polycheck.shapes import MAX_NATIVE_VERTICES, convex_hull_ccw
+from polycheck.shapes import MAX_NATIVE_VERTICES
 
 
 def _ccw_ring(coords: NDArrayFloat) -> NDArrayFloat:
@@ -26,45 +26,85 @@ def _ccw_ring(coords: NDArrayFloat) -> NDArrayFloat:
     return ring if area >= 0 else ring[::-1]
 
 
+def _cross(ring: NDArrayFloat) -> NDArrayFloat:
+    """``(n,)`` turn at every vertex of a ring: cross product of the incoming and outgoing edges."""
+    prev, nxt = np.roll(ring, 1, axis=0), np.roll(ring, -1, axis=0)
+    return np.asarray(
+        (ring[:, 0] - prev[:, 0]) * (nxt[:, 1] - ring[:, 1])
+        - (ring[:, 1] - prev[:, 1]) * (nxt[:, 0] - ring[:, 0])
+    )
+
+
 def _drop_collinear(ring: NDArrayFloat) -> NDArrayFloat:
-    keep = []
-    n = len(ring)
-    for i in range(n):
-        a, b, c = ring[i - 1], ring[i], ring[(i + 1) % n]
-        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
-        if abs(cross) > 1e-12 * max(1.0, float(np.abs(ring).max()) ** 2):
-            keep.append(b)
-    return np.array(keep)
+    scale = 1e-12 * max(1.0, float(np.abs(ring).max()) ** 2)
+    return np.asarray(ring[np.abs(_cross(ring)) > scale])
 
 
 def _is_convex(ring: NDArrayFloat) -> bool:
+    return bool(np.all(_cross(ring) >= -1e-12))
+
+
+def _turns(ring: list[int], xy: list[tuple[float, float]], scale: float) -> tuple[bool, int]:
+    """``(convex, corners)`` of a CCW ring of vertex indices: no right turn beyond ``scale``, and how many
+    vertices are not collinear with their neighbours (plain floats: the rings are small)."""
     n = len(ring)
+    corners = 0
+    ax, ay = xy[ring[-2]]
+    bx, by = xy[ring[-1]]
     for i in range(n):
-        a, b, c = ring[i - 1], ring[i], ring[(i + 1) % n]
-        if (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]) < -1e-12:
-            return False
-    return True
+        cx, cy = xy[ring[i]]
+        cross = (bx - ax) * (cy - by) - (by - ay) * (cx - bx)
+        if cross < -scale:
+            return False, corners
+        if cross > scale:
+            corners += 1
+        ax, ay, bx, by = bx, by, cx, cy
+    return True, corners
 
 
-def _merge(p: NDArrayFloat, q: NDArrayFloat) -> NDArrayFloat | None:
-    """Union of two CCW convex rings sharing an edge, if convex; else None."""
-    keys_p = [tuple(np.round(v, 9)) for v in p]
-    keys_q = [tuple(np.round(v, 9)) for v in q]
-    n, m = len(p), len(q)
-    for i in range(n):
-        a, b = keys_p[i], keys_p[(i + 1) % n]
-        for j in range(m):
-            if keys_q[j] == b and keys_q[(j + 1) % m] == a:
-                # walk p from b round to a, then q from a round to b (exclusive)
-                ring = [p[(i + 1 + k) % n] for k in range(n)]
-                ring += [q[(j + 2 + k) % m] for k in range(m - 2)]
-                merged = _drop_collinear(np.array(ring))
-                return merged if len(merged) >= 3 and _is_convex(merged) else None
-    return None
+def _hertel_mehlhorn(triangles: list[list[int]], pts: NDArrayFloat) -> list[list[int]]:
+    """Merge a triangulation's triangles across its diagonals, one pass (Hertel–Mehlhorn): a diagonal goes
+    when the union of its two pieces stays convex and within ``MAX_NATIVE_VERTICES`` corners (and, with the
+    collinear vertices it keeps, within twice that many vertices). Each diagonal is looked at once and a
+    merge costs at most ``2 MAX_NATIVE_VERTICES`` steps, so the work is linear in the number of triangles
+    (the greedy merge that restarted after every merge was cubic)."""
+    xy = [(float(x), float(y)) for x, y in pts]
+    scale = 1e-12 * max(1.0, float(np.abs(pts).max()) ** 2)
+    pieces: dict[int, list[int]] = {k: list(t) for k, t in enumerate(triangles)}
+    owner: dict[tuple[int, int], int] = {}
+    for k, ring in pieces.items():
+        for i in range(3):
+            owner[(ring[i], ring[(i + 1) % 3])] = k
+    diagonals = [(a, b) for (a, b) in owner if (b, a) in owner and a < b]
+    for a, b in diagonals:
+        p, q = owner.get((a, b)), owner.get((b, a))
+        if p is None or q is None or p == q:
+            continue
+        rp, rq = pieces[p], pieces[q]
+        i, j = rp.index(b), rq.index(a)
+        # walk p from b round to a, then q after a round to before b
+        if len(rp) + len(rq) - 2 > 2 * MAX_NATIVE_VERTICES:  # collinear vertices count: bound the work
+            continue
+        ring = [rp[(i + k) % len(rp)] for k in range(len(rp))]
+        ring += [rq[(j + 1 + k) % len(rq)] for k in range(len(rq) - 2)]
+        convex, corners = _turns(ring, xy, scale)
+        if not convex or corners > MAX_NATIVE_VERTICES:
+            continue
+        pieces[p] = ring
+        del pieces[q]
+        for k in range(len(ring)):
+            owner[(ring[k], ring[(k + 1) % len(ring)])] = p
+        owner.pop((a, b), None)
+        owner.pop((b, a), None)
+    return list(pieces.values())
 
 
 def convex_pieces(polygon: Any) -> list[NDArrayFloat]:
-    """Split a shapely ``Polygon`` / ``MultiPolygon`` into CCW convex pieces of <= 16 vertices each."""
+    """Split a shapely ``Polygon`` / ``MultiPolygon`` into CCW convex pieces of <= 16 vertices each.
+
+    shapely's constrained Delaunay triangulation (holes respected, no new vertices), then one
+    Hertel–Mehlhorn pass (:func:`_hertel_mehlhorn`): O(n log n) for n vertices.
+    """
     import shapely
     from shapely.geometry import MultiPolygon, Polygon
 
@@ -81,21 +121,18 @@ def convex_pieces(polygon: Any) -> list[NDArrayFloat]:
     if not polygon.interiors and _is_convex(shell) and len(shell) <= MAX_NATIVE_VERTICES:
         return [shell]
     triangles = shapely.constrained_delaunay_triangles(polygon)
-    pieces = [_ccw_ring(np.asarray(t.exterior.coords)) for t in triangles.geoms]
-    merged = True
-    while merged:
-        merged = False
-        for i in range(len(pieces)):
-            for j in range(i + 1, len(pieces)):
-                union = _merge(pieces[i], pieces[j])
-                if union is not None and len(union) <= MAX_NATIVE_VERTICES:
-                    pieces[i] = union
-                    del pieces[j]
-                    merged = True
-                    break
-            if merged:
-                break
-    return [convex_hull_ccw(p) for p in pieces]
+    coords = shapely.get_coordinates(triangles)  # (4 T, 2): each triangle's ring, closed
+    rings = coords.reshape(-1, 4, 2)[:, :3]
+    flat = rings.reshape(-1, 2)
+    pts, index = np.unique(flat, axis=0, return_inverse=True)
+    tri = index.reshape(-1, 3)
+    # orient every triangle counter-clockwise
+    a, b, c = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
+    area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    tri = np.where((area < 0)[:, None], tri[:, ::-1], tri)
+    keep = area != 0.0  # degenerate slivers carry no area
+    merged = _hertel_mehlhorn([list(map(int, t)) for t in tri[keep]], pts)
+    return [_drop_collinear(pts[ring]) for ring in merged]  # convex and counter-clockwise already
 
 
 class StaticObstacles:

@@ -12,6 +12,7 @@ with the JSON path of the offending field, which the HTTP layer turns into a 422
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import chain
@@ -267,8 +268,26 @@ def predictions(request: schema.CheckRequest, warnings: list[str], max_fit_work:
             )
             pred = Predictions.concat(pred, carrier) if pred.n_actors else carrier
     except (ValueError, TypeError) as exc:
-        raise InputError(("actors",), str(exc)) from exc
+        raise InputError(_actors_loc(str(exc)), str(exc)) from exc
     return pred
+
+
+_ACTORS_PATH = re.compile(r"actors\[(\d+)\](?:\.modes\[(\d+)\])?(?:\.([a-z_]+))?")
+
+
+def _actors_loc(message: str) -> Loc:
+    """The JSON path ``Predictions.from_actors`` names at the start of its message (``actors[0].modes[1].
+    log_scale[0]: ...`` → ``("actors", 0, "modes", 1, "log_scale")``), else ``("actors",)``."""
+    match = _ACTORS_PATH.match(message)
+    if match is None:
+        return ("actors",)
+    actor, mode, field = match.groups()
+    loc: tuple[str | int, ...] = ("actors", int(actor))
+    if mode is not None:
+        loc += ("modes", int(mode))
+    if field is not None:
+        loc += (field,)
+    return loc
 
 
 # -- plans -------------------------------------------------------------------------------------------------

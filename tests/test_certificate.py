@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -32,6 +31,7 @@ from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle
 from polycheck.testing import certificate as C
+from polycheck.testing.bounds import bounded
 
 REGRESSIONS = json.loads((Path(__file__).parent / "data" / "certificate_regressions.json").read_text())
 #: Cases per family in the bulk audit below (the longer run: benchmarks/certificate_audit.py).
@@ -49,25 +49,6 @@ def _compiled() -> None:
     plans = _ego()
     for shape in (Circle(0.5), Box(1.0, 1.0)):
         check(_flipping(shape, 0.5, y=1.3), plans, detail=True, clearance=True)
-
-
-def bounded(fn: Callable[[], Any], seconds: float) -> Any:
-    """Run ``fn`` in a daemon thread; fail unless it returns within ``seconds`` (a hang, not a timing)."""
-    box: dict[str, Any] = {}
-
-    def target() -> None:
-        try:
-            box["value"] = fn()
-        except BaseException as exc:  # re-raised in the test's thread
-            box["error"] = exc
-
-    thread = threading.Thread(target=target, daemon=True)
-    thread.start()
-    thread.join(seconds)
-    assert not thread.is_alive(), f"did not return within {seconds} s"
-    if "error" in box:
-        raise box["error"]
-    return box["value"]
 
 
 # -- the reported cases -------------------------------------------------------------------------------------

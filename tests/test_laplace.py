@@ -16,6 +16,7 @@ from polycheck.kernels.laplace import (
     laplace_rounded_polygon_probability,
     laplace_tail_bound,
 )
+from polycheck.testing.bounds import bounded
 
 MC_SAMPLES = 200_000
 
@@ -514,3 +515,28 @@ def test_tail_bound_is_an_upper_bound(seed: int, r: float, shift: float) -> None
     for gap, scale in ((x0, bx), (-x1, bx), (y0, by), (-y1, by)):
         if gap > 0:
             assert upper <= 0.5 * math.exp(-gap / scale) * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("rate", [2_000.0, 4_000.0, 5_000.0, 1e5, 1e12])
+def test_rounded_with_tiny_scales_is_bounded_and_a_lower_bound(rate: float) -> None:
+    """Scales tiny next to the rounding radius (``r / b`` past 4096 takes the inscribed-polygon path, whose
+    work does not grow with ``r / b``; the quadrature's did, without bound): still a lower bound on the
+    circumscribed polygon, 1 with the mean deep inside, 0 far outside, and quick."""
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    radius = 0.5
+    b = radius / rate
+    corner, direction = square[2], np.array([1.0, 1.0]) / math.sqrt(2.0)  # the arc round (1, 1)
+    for k in (-50.0, -3.0, 0.0, 3.0, 50.0):
+        poly = square - (corner + (radius + k * b) * direction)  # the point k scales past the arc at the mean
+        got = bounded(lambda p=poly: rounded(p[:, 0], p[:, 1], radius, b, b), 10.0)
+        assert 0.0 <= got <= 1.0
+        if rate <= 5_000.0:  # a fine circumscribed polygon (sagitta << b) is an upper bound
+            outer = offset_polygon(poly, radius, math.sqrt(0.08 / rate), True)
+            assert got <= polygon(outer[:, 0], outer[:, 1], b, b) + 1e-12
+        if k == 50.0:
+            assert got <= 1e-12
+        if k == -50.0 and rate <= 5_000.0:  # sagitta of the inscribed chords: 0.12 % of r = 6 b at 5,000
+            assert got == pytest.approx(1.0, abs=1e-12)
+    # deep inside the square itself the mass is all there at any rate
+    inside = square - 0.5
+    assert rounded(inside[:, 0], inside[:, 1], radius, b, b) == pytest.approx(1.0, abs=1e-12)

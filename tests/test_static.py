@@ -19,6 +19,7 @@ from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import MAX_NATIVE_VERTICES
 from polycheck.static import StaticObstacles, convex_pieces
+from polycheck.testing.bounds import bounded
 
 
 def star(
@@ -168,3 +169,77 @@ def test_static_corner_beyond_the_margin_is_no_contact(degrees: int) -> None:
         res = fn(none, plans, margin=0.3, static=[square])
         assert not res.collides[0], (fn.__name__, res.first_time[0])
         assert res.clearance[0] == pytest.approx(0.02, abs=0.01)
+
+
+# -- bounded work (the issue's polygons: the old greedy merge took 46 s on the 123-vertex comb) -------------
+def comb(teeth: int) -> ShapelyPolygon:
+    """A comb: a spine along x with ``teeth`` thin teeth pointing +y (4 teeth + 3 vertices)."""
+    ring = [(0.0, 0.0), (2.0 * teeth, 0.0)]
+    for k in reversed(range(teeth)):
+        x = 2.0 * k
+        ring += [(x + 1.0, 1.0), (x + 1.0, 6.0), (x + 0.5, 6.0), (x + 0.5, 1.0)] if k else [(x + 1.0, 6.0)]
+    ring.append((0.0, 6.0))
+    return ShapelyPolygon(ring)
+
+
+def assert_exact_cover(polygon: ShapelyPolygon, pieces: list[np.ndarray]) -> None:
+    union = shapely.union_all([ShapelyPolygon(p) for p in pieces])
+    assert union.symmetric_difference(polygon).area <= 1e-9 * polygon.area
+    assert sum(ShapelyPolygon(p).area for p in pieces) == pytest.approx(polygon.area, rel=1e-9)
+    for piece in pieces:
+        assert 3 <= len(piece) <= MAX_NATIVE_VERTICES
+        shp = ShapelyPolygon(piece)
+        assert shp.is_valid and shp.exterior.is_ccw
+        assert shp.convex_hull.area == pytest.approx(shp.area, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "name, polygon",
+    [
+        ("comb, 123 vertices", comb(30)),
+        ("comb, 203 vertices", comb(50)),
+        (
+            "convex 128-gon",
+            ShapelyPolygon(
+                np.c_[np.cos(np.arange(128) / 128 * 2 * np.pi), np.sin(np.arange(128) / 128 * 2 * np.pi)]
+                * 20.0
+            ),
+        ),
+        ("star, 4,000 vertices", star(np.random.default_rng(3), (5.0, -2.0), 2000, 20.0, 30.0)),
+        (
+            "circle with a hole, 2 x 2,000 vertices",
+            shapely.Point(0, 0).buffer(30.0, 500).difference(shapely.Point(3, 1).buffer(10.0, 500)),
+        ),
+    ],
+)
+def test_convex_pieces_bounded_on_large_polygons(name: str, polygon: ShapelyPolygon) -> None:
+    assert polygon.is_valid, name
+    pieces = bounded(lambda: convex_pieces(polygon), 20.0)
+    assert_exact_cover(polygon, pieces)
+    # Hertel–Mehlhorn keeps at most 4x the optimal number of pieces; a convex polygon needs
+    # ceil((n - 2) / (MAX - 2)) pieces of at most MAX vertices
+    n = len(polygon.exterior.coords) - 1
+    if name.startswith("convex"):
+        assert len(pieces) <= 4 * math.ceil((n - 2) / (MAX_NATIVE_VERTICES - 2))
+
+
+def test_a_10k_vertex_obstacle_is_checked_in_bounded_time() -> None:
+    polygon = star(np.random.default_rng(4), (40.0, 0.0), 5000, 1.0, 3.0)
+    obstacles = bounded(lambda: StaticObstacles([polygon]), 20.0)
+    times = np.linspace(0.0, 4.0, 41)
+    poses = np.stack(
+        [
+            np.stack([12.0 * times, 0.0 * times, 0.0 * times], -1),
+            np.stack([12.0 * times, 0.0 * times + 10.0, 0.0 * times], -1),
+        ]
+    )
+    plans = EgoPlans.from_waypoints(times, poses, [4.5, 2.0])
+    pred = Predictions(np.zeros((0, 1, 4, 1)), np.zeros((0, 1)), np.zeros((0, 2)), horizon=4.0)
+    res = bounded(lambda: check(pred, plans, static=obstacles), 60.0)
+    assert res.collides.tolist() == [True, False]
+    # the reference: shapely boxes every 0.1 ms (the SAT oracle's arrays would be samples x 10k vertices)
+    grid = np.arange(2.0, 3.5, 1e-4)
+    boxes = shapely.box(12.0 * grid - 2.25, -1.0, 12.0 * grid + 2.25, 1.0)
+    shapely.prepare(polygon)
+    truth = float(grid[np.argmax(shapely.intersects(polygon, boxes))])
+    assert truth - 1e-3 - 1e-4 <= res.first_time[0] <= truth + 1e-9

@@ -93,6 +93,10 @@ def _gauss_legendre_rules(orders: tuple[int, ...]) -> tuple[NDArrayFloat, NDArra
 _GL_X, _GL_W, _GL_START = _gauss_legendre_rules(_GL_ORDERS)
 _BOUND_SLACK = 1e-9  # relative inflation of the tail bound, far above the rounding of either side
 _UNDERFLOW = 746.0  # exp(-746) is 0 in double precision
+#: Above this ``r |(1/bx, 1/by)|`` (scales tiny next to a rounding radius) a sector's quadrature would need
+#: about that many pieces; its mass is then bounded from below by its inscribed polygon (closed form).
+_SECTOR_RATE_CAP = 4096.0
+_SECTOR_CHORDS = 32  # chords per half turn of that inscribed polygon
 _MERGE_TOL = 1e-13  # vertices closer than this (relative to the coordinates' size) are merged
 
 
@@ -442,6 +446,32 @@ def _arc_green(
 
 
 @njit(cache=True, nogil=True)
+def _inscribed_sector_mass(
+    cx: float, cy: float, r: float, theta0: float, turn: float, bx: float, by: float
+) -> float:  # pragma: no cover - compiled
+    """A lower bound on a sector's mass: the polygons inscribed in it (the centre and chords of at most
+    ``pi / _SECTOR_CHORDS`` each, one convex fan per half turn), each exact in closed form. Bounded work
+    for any scale; the loss is the mass between the chords and the arc (their sagitta is ``r (1 - cos(pi /
+    64))``, 0.12 % of r), which for the tiny scales that take this path is 0 unless the mean lies within
+    a few scales of the arc."""
+    parts = max(1, math.ceil(turn / math.pi - 1e-12))
+    span = turn / parts
+    k = _SECTOR_CHORDS
+    w = np.empty((6, 4 * (k + 2) + 8))
+    total = 0.0
+    for part in range(parts):
+        start = theta0 + part * span
+        w[4, 0] = cx / bx
+        w[5, 0] = cy / by
+        for i in range(k + 1):
+            angle = start + span * i / k
+            w[4, i + 1] = (cx + r * math.cos(angle)) / bx
+            w[5, i + 1] = (cy + r * math.sin(angle)) / by
+        total += abs(_polygon_mass(w, 4, k + 2))
+    return total
+
+
+@njit(cache=True, nogil=True)
 def _sector_mass(
     cx: float,
     cy: float,
@@ -464,6 +494,8 @@ def _sector_mass(
     """
     if turn <= 0.0:
         return 0.0
+    if r * math.hypot(1.0 / bx, 1.0 / by) > _SECTOR_RATE_CAP:
+        return _inscribed_sector_mass(cx, cy, r, math.atan2(n0y, n0x), turn, bx, by)
     if (cx - r) / bx >= 0.0:
         mode = 1
     elif (cx + r) / bx <= 0.0:

@@ -60,6 +60,18 @@ CASES: list[tuple[str, Mutation, int, list[Any]]] = [
         422,
         ["body", *MODE_POLY, "log_scale"],
     ),
+    (
+        "scale-above-1e6-m",  # b = exp(30) m: the probability integrals would overflow (bounded-work issue)
+        _set([*MODE_POLY, "log_scale"], [[30.0], [0.0]]),
+        422,
+        ["body", *MODE_POLY, "log_scale"],
+    ),
+    (
+        "scale-below-1e-30-m",
+        _set([*MODE_POLY, "log_scale"], [[0.0, 0.0], [-49.0, -40.0]]),
+        422,
+        ["body", *MODE_POLY, "log_scale"],
+    ),
     ("probability-above-1", _set([*MODE_POLY, "probability"], 1.5), 422, ["body", *MODE_POLY, "probability"]),
     ("probability-below-0", _set([*MODE_WP, "probability"], -0.1), 422, ["body", *MODE_WP, "probability"]),
     ("probabilities-sum-above-1", _set([*MODE_WP, "probability"], 0.9), 422, ["body", "actors", 0, "modes"]),
