@@ -18,7 +18,8 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from polycheck.checking import CheckResult, check
-from polycheck.errors import DataError
+from polycheck.deadline import Deadline
+from polycheck.errors import Cancelled, DataError, DeadlineExceeded
 from polycheck.fitting import FitInfo, fit, max_corner_error
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Actor, PolyMode, Predictions, WaypointMode
@@ -29,10 +30,13 @@ from polycheck.trajectory import PolyTrajectory
 __all__ = [
     "Actor",
     "Box",
+    "Cancelled",
     "CheckResult",
     "Circle",
     "Compound",
     "DataError",
+    "Deadline",
+    "DeadlineExceeded",
     "EgoPlans",
     "FitInfo",
     "PolyMode",

@@ -14,6 +14,7 @@ import numpy as np
 
 from polycheck._typing import ArrayLike, NDArrayBool, NDArrayFloat, NDArrayInt
 from polycheck._validation import as_float_array, as_scalar
+from polycheck.deadline import Deadline, flag_of
 from polycheck.errors import ArgumentError
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
@@ -226,6 +227,7 @@ def check(
     dt: float = 0.1,
     threads: int | None = None,
     backend: str = "numba",
+    deadline: Deadline | None = None,
 ) -> CheckResult:
     r"""Check every ego plan against every predicted actor mode (and static obstacles).
 
@@ -311,14 +313,21 @@ def check(
             than ``PARALLEL_MIN_PAIRS`` (plan, actor slot) pairs run serially.
         backend: "numba" (default) or "fcl" (python-fcl reference: discrete at ``times``, continuous by
             conservative advancement, with the same guarantee).
+        deadline: optional :class:`polycheck.deadline.Deadline`: the kernels stop between plan groups
+            (python-fcl: between pairs) once it expires or is cancelled.
 
     Raises:
         ValueError / TypeError: bad arguments (named), a plan starting after the horizon, a polynomial
             heading below :data:`HEADING_FLOOR`.
+        polycheck.errors.DeadlineExceeded / polycheck.errors.Cancelled: ``deadline`` stopped the work (no
+            partial result).
     """
     import time as _time
 
     started = _time.perf_counter()
+    stop = flag_of(deadline)
+    if deadline is not None:
+        deadline.check("the check")
     instants, offset, m, conf, minp, tolerance, cap = _validate(
         pred, plans, times, plan_time_offset, margin, confidence, min_probability, tol, clearance_cap
     )
@@ -339,6 +348,7 @@ def check(
         "tol": tolerance,
         "clearance_cap": cap,
         "dt": dt,
+        "deadline": deadline,
     }
     if backend == "fcl":
         from polycheck.fcl_backend import check_fcl
@@ -392,7 +402,10 @@ def check(
         owner,
         pred._prob if probability else None,
         step,
+        stop,
     )
+    if deadline is not None:
+        deadline.check("the check")  # a stopped kernel leaves partial results: never return them
     result.actor_ids = pred.ids
     timing["total"] = 1e3 * (_time.perf_counter() - started)
     result.timing_ms = timing
@@ -452,6 +465,7 @@ def _run(
     owner: list[int],
     mode_prob: NDArrayFloat | None,
     dt: float,
+    stop: NDArrayInt,
 ) -> CheckResult:
     import time as _time
 
@@ -581,6 +595,7 @@ def _run(
                     pair_first,
                     mode_first,
                     degenerate,
+                    stop,
                 )
                 timing["kernel"] = 1e3 * (_time.perf_counter() - t1)
                 if clearance:
@@ -603,6 +618,7 @@ def _run(
                         svalid,
                         evalid,
                         clear,
+                        stop,
                     )
                     timing["clearance"] = 1e3 * (_time.perf_counter() - t2)
             else:
@@ -649,6 +665,7 @@ def _run(
                     mode_first,
                     degenerate,
                     clear,
+                    stop,
                 )
                 timing["kernel"] = 1e3 * (_time.perf_counter() - t0)
             if mode_prob is not None:
@@ -684,6 +701,7 @@ def _run(
                     smax,
                     slot_prob,
                     integrals,
+                    stop,
                 )
                 timing["probability"] = 1e3 * (_time.perf_counter() - t3)
         finally:

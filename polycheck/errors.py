@@ -31,3 +31,24 @@ class ArgumentError(ValueError):
 
     def __reduce__(self) -> tuple[type[ArgumentError], tuple[str, str, tuple[int, ...]]]:
         return (type(self), (str(self), self.field, self.index))
+
+
+class Stopped(RuntimeError):
+    """Work stopped before it finished, on purpose: a :class:`polycheck.deadline.Deadline` expired or was
+    cancelled. ``reason`` says which; ``seconds`` is the time the work had run."""
+
+    def __init__(self, message: str, reason: str, seconds: float) -> None:
+        self.reason = str(reason)
+        self.seconds = float(seconds)
+        super().__init__(message)
+
+    def __reduce__(self) -> tuple[type[Stopped], tuple[str, str, float]]:
+        return (type(self), (str(self), self.reason, self.seconds))
+
+
+class DeadlineExceeded(Stopped, TimeoutError):
+    """The deadline passed: the work was stopped and its partial results discarded."""
+
+
+class Cancelled(Stopped):
+    """The deadline was cancelled (e.g. the client that asked for the work went away)."""

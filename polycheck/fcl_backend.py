@@ -63,6 +63,7 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 
 from polycheck._typing import ArrayLike, NDArrayBool, NDArrayFloat, NDArrayInt
+from polycheck.deadline import Deadline
 from polycheck.plans import EgoPlans
 from polycheck.predictions import WAYPOINTS, Predictions
 from polycheck.shapes import (
@@ -829,6 +830,7 @@ def check_fcl(
     tol: float = 1e-3,
     clearance_cap: float = 10.0,
     dt: float = 0.1,
+    deadline: Deadline | None = None,
 ) -> CheckResult:
     """:func:`polycheck.checking.check` with python-fcl: discrete at ``times``, else conservative advancement.
 
@@ -853,6 +855,7 @@ def check_fcl(
         tol: continuous time tolerance (s).
         clearance_cap: metres.
         dt: probability grid step (s).
+        deadline: optional :class:`polycheck.deadline.Deadline`, checked before every (plan, slot) pair.
 
     Returns:
         :class:`polycheck.checking.CheckResult` (``timing_ms`` also counts ``fcl_distance_calls``,
@@ -894,6 +897,8 @@ def check_fcl(
             continue
         lb = None if table is None else table.lower_bounds(ego)
         for j, slot in enumerate(slots):
+            if deadline is not None:
+                deadline.check("the python-fcl check")
             a, b = max(ego.start, slot.start), min(ego.end, slot.end)
             if a > b:
                 continue
@@ -918,6 +923,8 @@ def check_fcl(
                 if hit < first[p]:
                     first[p], best_slot[p] = hit, j
         if clearance and not first[p] < math.inf:
+            if deadline is not None:
+                deadline.check("the python-fcl clearance")
             if table is None or lb is None:
                 clear[p] = _plan_clearance(ego, slots, m, horizon, stats, cap)
             else:
@@ -953,7 +960,7 @@ def check_fcl(
     if probability:
         t0 = _time.perf_counter()
         _delegate_probability(
-            result, pred, plans, instants, offset, m, minp, pairs, detail, tolerance, cap, dt
+            result, pred, plans, instants, offset, m, minp, pairs, detail, tolerance, cap, dt, deadline
         )
         timing["probability"] = 1e3 * (_time.perf_counter() - t0)
     timing["total"] = 1e3 * (_time.perf_counter() - started)
@@ -1121,6 +1128,7 @@ def _delegate_probability(
     tol: float,
     cap: float,
     dt: float,
+    deadline: Deadline | None = None,
 ) -> None:
     """Fill ``probability`` / ``pair_mode_probability`` / ``integrals`` from the numba backend.
 
@@ -1144,6 +1152,7 @@ def _delegate_probability(
         clearance_cap=cap,
         dt=dt,
         backend="numba",
+        deadline=deadline,
     )
     result.probability = other.probability
     result.pair_mode_probability = other.pair_mode_probability

@@ -1818,11 +1818,14 @@ def contact_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
     pair_first,
     mode_first,
     degenerate,
+    stop,
 ):
     """Certified continuous contact search (see :func:`polycheck.checking.check`), serial."""
     swhole = np.empty((saabb.shape[0], 4))
     slot_whole_boxes(saabb, svalid, swhole)
     for g in range(groups.shape[0] - 1):
+        if stop[0] != 0:  # the deadline passed or the work was cancelled
+            break
         _contact_group(
             scene,
             g,
@@ -1881,6 +1884,7 @@ def contact_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
     pair_first,
     mode_first,
     degenerate,
+    stop,
 ):
     """Parallel twin of :func:`contact_serial` (prange over plan groups)."""
     swhole = np.empty((saabb.shape[0], 4))
@@ -1920,6 +1924,8 @@ def contact_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
         a31,
     ) = scene
     for g in prange(groups.shape[0] - 1):
+        if stop[0] != 0:  # the deadline passed or the work was cancelled
+            continue
         sc1 = (
             a0,
             a1,
@@ -2003,9 +2009,12 @@ def clearance_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
     svalid,
     evalid,
     clear,
+    stop,
 ):
     """Continuous clearance per plan, serial."""
     for g in range(groups.shape[0] - 1):
+        if stop[0] != 0:  # the deadline passed or the work was cancelled
+            break
         _clearance_group(
             scene,
             g,
@@ -2045,6 +2054,7 @@ def clearance_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - co
     svalid,
     evalid,
     clear,
+    stop,
 ):
     """Parallel twin of :func:`clearance_serial`."""
     (
@@ -2082,6 +2092,8 @@ def clearance_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - co
         a31,
     ) = scene
     for g in prange(groups.shape[0] - 1):
+        if stop[0] != 0:  # the deadline passed or the work was cancelled
+            continue
         sc1 = (
             a0,
             a1,

@@ -348,6 +348,7 @@ def discrete_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compi
     mode_first,
     degenerate,
     clear,
+    stop,
 ):
     """Discrete check at ``times`` (prediction clock), serial (``nogil``: bring your own threads)."""
     for p in range(scene[4].shape[0]):
@@ -355,6 +356,8 @@ def discrete_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compi
     for j in range(scene[12].shape[0]):
         _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin)
     for g in range(groups.shape[0] - 1):
+        if stop[0] != 0:  # the deadline passed or the work was cancelled
+            break
         _discrete_group(
             scene,
             g,
@@ -412,6 +415,7 @@ def discrete_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - com
     mode_first,
     degenerate,
     clear,
+    stop,
 ):
     """Parallel twin of :func:`discrete_serial` (prange over movers, then over plan groups)."""
     # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
@@ -522,6 +526,8 @@ def discrete_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - com
         )
         _slot_poses(sc2, j, times, spose, sok, sdefined, srect, saabb, margin)
     for g in prange(groups.shape[0] - 1):
+        if stop[0] != 0:  # the deadline passed or the work was cancelled
+            continue
         sc3 = (
             a0,
             a1,

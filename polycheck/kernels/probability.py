@@ -407,6 +407,7 @@ def probability_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - co
     smax,
     slot_prob,
     integrals,
+    stop,
 ):
     """Per (plan, slot) maximum collision probability over the instants ``grid`` (and contacts), serial."""
     _slot_scale_max(scene, edges, svalid, smax)
@@ -414,6 +415,8 @@ def probability_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - co
     sstate = np.empty((scene[12].shape[0], grid.shape[0], 6))
     _grid_states(scene, grid, epose, sstate)
     for g in range(groups.shape[0] - 1):
+        if stop[0] != 0:  # the deadline passed or the work was cancelled
+            break
         _probability_group(
             scene,
             g,
@@ -457,6 +460,7 @@ def probability_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - 
     smax,
     slot_prob,
     integrals,
+    stop,
 ):
     """Parallel twin of :func:`probability_serial` (prange over plan groups)."""
     _slot_scale_max(scene, edges, svalid, smax)
@@ -499,6 +503,8 @@ def probability_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - 
         a31,
     ) = scene
     for g in prange(groups.shape[0] - 1):
+        if stop[0] != 0:  # the deadline passed or the work was cancelled
+            continue
         sc1 = (
             a0,
             a1,
