@@ -119,7 +119,7 @@ def in_process(body: bytes, repeats: int) -> dict[str, float]:
     def once() -> tuple[float, float]:
         t0 = time.perf_counter()
         request = schema.CheckRequest.model_validate_json(body)
-        inputs = convert.check_inputs(request, 10**9)
+        inputs = convert.check_inputs(request)
         t1 = time.perf_counter()
         check(inputs.predictions, inputs.plans, static=inputs.static, threads=1, **inputs.options)
         t2 = time.perf_counter()

@@ -8,31 +8,61 @@ fields; errors are 422 with ``detail[].loc`` the JSON path)::
                  "times": [-1.0, -0.9, ..., 0.0], "poses": [[x, y, yaw], ...]}, ...],
      "lanes": [[[x, y], ...], ...]}
 
-``times`` are seconds relative to ``prediction_time``. Each history is resampled to 10 Hz over the last
-second before the *latest* history instant of the request, which becomes the response's
-``prediction_time`` (every output time is relative to it). A history that does not reach back
-``history_s`` (1 s for the shipped model) before that instant, or ends more than 0.15 s before it, is a
-422 at ``actors[i].times``. ``lanes`` (polylines, m) are accepted and validated but the shipped models do
-not use them (the training data carry no maps).
+``times`` are seconds relative to ``prediction_time``, strictly increasing and at least
+``MIN_TIME_STEP_S`` = 1 ms apart (less 1 us for clock rounding); closer samples are a 422 at
+``actors[i].times`` naming the index (the last step sets the extrapolation below, and a step of 1.4e-17 s
+made coefficients of 2e24 m). Each history is resampled to 10 Hz over the last second before the *latest*
+history instant of the request, which becomes the response's ``prediction_time`` (every output time is
+relative to it); only those samples (and the one before) are read, so older ones cost their decoding
+only. A history that does not reach back ``history_s`` (1 s for the shipped model) before that instant, or
+ends more than 0.15 s before it, is a 422 at ``actors[i].times``; one that ends earlier is extrapolated
+along its last step (the yaw step the short way round). ``lanes`` (polylines, m) are accepted and
+validated but the shipped models do not use them (the training data carry no maps).
 
 Response: ``{"prediction_time", "horizon", "actors", "models", "timing_ms", "warnings"}`` where
 ``actors`` is exactly the ``actors`` list of ``POST /v1/check`` (polynomial modes over ``tau = t /
-horizon`` with 4 mean rows and 2 or 4 log-scale rows, ``scale_frame`` = the actor's heading at t0), so
-``{"prediction_time", "horizon", "actors"}`` can be posted to ``/v1/check`` as they are; ``models`` names
-the model that predicted each actor (vehicles: the shipped checkpoint; pedestrians: the pedestrian
-checkpoint when present; other types: a constant-velocity polynomial).
+horizon`` with 4 mean rows and 2 or 4 log-scale rows, ``scale_frame`` = the actor's heading at t0, in
+[-pi, pi]), so ``{"prediction_time", "horizon", "actors"}`` can be posted to ``/v1/check`` as they are;
+``models`` names the model that predicted each actor (vehicles: the shipped checkpoint; pedestrians: the
+pedestrian checkpoint when present; other types: a constant-velocity polynomial). Before answering, every
+mode sent is checked against what ``/v1/check`` accepts: finite, |mean| <= 1e7 m, |log_scale| <= 50, the
+Laplace scale within [1e-30, 1e6] m over the horizon (``polycheck.predictions.SCALE_MIN/SCALE_MAX``). An
+actor that fails (a history far outside the training data, e.g. a jump of 1e6 m between two samples, or a
+neighbour's) is a 422 at ``actors[i]`` with type ``prediction_out_of_range``, never a 200 that ``/v1/check``
+refuses.
+
+Budget: ``POLYCHECK_MODEL_MAX_ACTORS`` (default 2000, at most the schema's 5000) and
+``POLYCHECK_MODEL_MAX_HISTORY_SAMPLES`` (history samples summed over the actors, default 100,000; one
+actor takes at most 10,000). A request over either is a 413 ``predict_budget_exceeded`` with ``detail``
+``[{"loc": ["body", "actors"], "type": "predict_budget", "msg": <the term and its limit>}]``, refused right
+after decoding (the counts are list lengths), before any other work. The defaults are sized so that a
+request at the limit answers in about a second on one core. Measured on a shared 2-core VM (other jobs
+kept its load average at 3-5; torch 1 thread; the shipped checkpoint; 3 repeats each): 2000 actors of 11
+samples took 0.6-1.3 s in process (0.6-0.9 s of CPU) and 0.45-0.98 s over HTTP (uvicorn); the worst case at
+both limits (2000 actors inside one 40 m disc, 50 off-grid samples each, 7.8 MB of JSON) 0.9-1.4 s in
+process and 0.8-2.1 s over HTTP. 5000 actors (limit raised) took 1.2-2.1 s: decoding and validating the
+4.2 MB body 70-350 ms, the model phase 0.3-0.65 s, building the response 0.5-1.1 s; about half of the
+whole is Python's garbage collector walking the ~300,000 objects of torch and the service (with
+``gc.freeze()`` after start-up the same request took 0.8-1.1 s). Before the grid neighbour search
+(``polycheck_model.inference.nearest_neighbours``), 5000 actors took 5.8 s in process and 0.6 GB. Decoding
+itself is bounded by ``POLYCHECK_MAX_BODY_BYTES``: 8 MiB of samples (about 450,000) take 0.25-0.45 s to
+decode and validate, whatever the budget.
 
 Settings (environment): ``POLYCHECK_MODEL_CHECKPOINT`` (vehicle model; default the shipped
 ``model/checkpoints/default.pt``), ``POLYCHECK_MODEL_PEDESTRIAN_CHECKPOINT`` (default
 ``model/checkpoints/pedestrian.pt`` if it exists; empty disables), ``POLYCHECK_MODEL_THREADS`` (torch
-threads per forward pass, default 1). Weights load on a background thread at start-up; ``/readyz`` names
-``model_loaded`` until they are in, and ``/v1/predict`` answers 503 meanwhile. Inference runs on the
-service's bounded worker threads (admission control), never on the event loop.
+threads per forward pass, default 1), ``POLYCHECK_MODEL_MAX_ACTORS`` and
+``POLYCHECK_MODEL_MAX_HISTORY_SAMPLES`` (the budget above). Weights load on a background thread at
+start-up; ``/readyz`` names ``model_loaded`` until they are in, and ``/v1/predict`` answers 503 meanwhile.
+Inference runs on the service's bounded worker threads (admission control), never on the event loop.
 """
 
 from __future__ import annotations
 
+import bisect
 import logging
+import math
+import operator
 import threading
 import time
 from pathlib import Path
@@ -43,10 +73,14 @@ from fastapi import APIRouter, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from polycheck_server import codec, schema
 from polycheck_server.errors import ApiError
+from polycheck_server.service import stopped_error
 from polycheck_server.settings import Settings
 from pydantic import BaseModel, Field, ValidationInfo, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 from starlette.responses import Response
+
+from polycheck.deadline import Deadline
+from polycheck.errors import Stopped
 
 log = logging.getLogger("polycheck_model.serving")
 
@@ -55,6 +89,20 @@ CHECKPOINT_DIR: Final = Path(__file__).resolve().parent / "checkpoints"
 MAX_STALENESS_S: Final = 0.15
 #: Horizon (s) of the constant-velocity fallback when no model is loaded for any actor.
 FALLBACK_HORIZON_S: Final = 4.0
+#: History (s) the constant-velocity fallback reads (``constant_velocity_predictions``' default).
+FALLBACK_HISTORY_S: Final = 0.2
+#: Consecutive history times closer than this (s) are a 422: the last step sets the extrapolation's rate,
+#: and a step of 1e-17 s turned centimetres into coefficients of 1e24 m (the same bound as ``time_step``
+#: of ``/v1/check``).
+MIN_TIME_STEP_S: Final = 1e-3
+#: ... less this much (s), so that a 1 kHz clock's rounded times (steps of 0.000999999...) pass.
+TIME_STEP_ROUNDING_S: Final = 1e-6
+#: Default of ``POLYCHECK_MODEL_MAX_ACTORS`` (see the module docstring for the measurement).
+DEFAULT_MAX_ACTORS: Final = 2000
+#: Default of ``POLYCHECK_MODEL_MAX_HISTORY_SAMPLES`` (see the module docstring).
+DEFAULT_MAX_HISTORY_SAMPLES: Final = 100_000
+#: Bound of a ``log_scale`` coefficient in ``/v1/check`` (``polycheck_server.schema.LogScale``).
+MAX_LOG_SCALE: Final = 50.0
 
 
 class ModelSettings(BaseSettings):
@@ -65,6 +113,8 @@ class ModelSettings(BaseSettings):
     checkpoint: Path = CHECKPOINT_DIR / "default.pt"
     pedestrian_checkpoint: str | None = None
     threads: int = Field(1, ge=1, le=64)
+    max_actors: int = Field(DEFAULT_MAX_ACTORS, ge=1, le=5000)
+    max_history_samples: int = Field(DEFAULT_MAX_HISTORY_SAMPLES, ge=2)
 
     def pedestrian_path(self) -> Path | None:
         """Return the pedestrian checkpoint, or None (empty variable, or no shipped file)."""
@@ -81,8 +131,8 @@ Polyline = Annotated[list[schema.Point], Field(min_length=2, max_length=10_000)]
 class HistoryActor(schema.Strict):
     """One actor's recent past.
 
-    ``times``: s relative to ``prediction_time``, strictly increasing; ``poses``: [x, y, yaw] (m, rad; yaw
-    is ignored for pedestrians); its ``shape`` and ``type``.
+    ``times``: s relative to ``prediction_time``, strictly increasing, at least ``MIN_TIME_STEP_S`` apart;
+    ``poses``: [x, y, yaw] (m, rad; yaw is ignored for pedestrians); its ``shape`` and ``type``.
     """
 
     id: schema.Identifier
@@ -94,13 +144,23 @@ class HistoryActor(schema.Strict):
     @field_validator("times")
     @classmethod
     def _increasing(cls, times: list[float]) -> list[float]:
+        least = MIN_TIME_STEP_S - TIME_STEP_ROUNDING_S
+        # the smallest step first (C speed: 10,000 samples in 0.6 ms), the offending index only on failure
+        if min(map(operator.sub, times[1:], times[:-1])) >= least:
+            return times
         for k in range(1, len(times)):
             if not times[k] > times[k - 1]:
                 raise ValueError(
                     f"times[{k}] = {times[k]!r} s is not after times[{k - 1}] = {times[k - 1]!r} s: "
                     "expected strictly increasing times"
                 )
-        return times
+            if not times[k] - times[k - 1] >= least:
+                raise ValueError(
+                    f"times[{k}] = {times[k]!r} s is only {times[k] - times[k - 1]:.3g} s after "
+                    f"times[{k - 1}] = {times[k - 1]!r} s: expected at least {MIN_TIME_STEP_S:g} s between "
+                    "samples"
+                )
+        return times  # pragma: no cover - the minimum above is below `least` at some k
 
     @field_validator("poses")
     @classmethod
@@ -144,12 +204,25 @@ class PredictResponse(BaseModel):
     warnings: list[str]
 
 
+class _WireResponse(BaseModel):
+    """:class:`PredictResponse` as it is encoded: ``actors`` as plain dicts in the ``schema.ActorIn``
+    format (built in one pass from the prediction arrays; checked by :func:`output_problem`)."""
+
+    prediction_time: float
+    horizon: float
+    actors: list[dict[str, Any]]
+    models: dict[str, str]
+    timing_ms: dict[str, float]
+    warnings: list[str]
+
+
 # -- the model holder --------------------------------------------------------------------------------------
 class ModelHolder:
     """Loads the predictors on a background thread; ``model_loaded`` is the readiness check."""
 
-    def __init__(self, settings: ModelSettings) -> None:
+    def __init__(self, settings: ModelSettings, service_settings: Settings | None = None) -> None:
         self.settings = settings
+        self.service_settings = service_settings  # the service's (deadline messages); None in-process
         self.predictors: dict[str, Any] = {}
         self.error: BaseException | None = None
         self.done = threading.Event()
@@ -188,6 +261,11 @@ class ModelHolder:
 
 def _extent(shape: Any, index: int) -> tuple[float, float]:
     """Return [length, width] (m) of a request shape: its body-frame bounding box (``extent_of``)."""
+    # boxes and discs directly (what extent_of gives them, bit for bit): 40 us an actor otherwise
+    if isinstance(shape, schema.BoxShape):
+        return float(shape.length), float(shape.width)
+    if isinstance(shape, schema.CircleShape):
+        return 2.0 * shape.radius, 2.0 * shape.radius
     from polycheck_server.convert import InputError, to_shape
 
     from polycheck.shapes import extent_of
@@ -203,44 +281,154 @@ def _validation_error(loc: tuple[str | int, ...], msg: str, kind: str) -> Reques
     return RequestValidationError([{"loc": ("body", *loc), "msg": msg, "type": kind}])
 
 
-def predict_job(body: bytes, media_in: str, media_out: str, holder: ModelHolder, enqueued: float) -> bytes:
-    """Decode, predict, encode (runs on a worker thread); raises RequestValidationError / ApiError."""
-    from polycheck_model.inference import ActorHistory, HistoryError, constant_velocity_predictions
+def _budget_error(message: str) -> ApiError:
+    return ApiError(
+        413,
+        "predict_budget_exceeded",
+        message,
+        [{"loc": ["body", "actors"], "msg": message, "type": "predict_budget"}],
+    )
 
+
+def check_budget(request: PredictRequest, settings: ModelSettings) -> None:
+    """Refuse (413) a request over the predict budget, before any of its work is done.
+
+    Counts only what decoding already built (lengths of lists), so it costs microseconds.
+    """
+    n_actors = len(request.actors)
+    if n_actors > settings.max_actors:
+        raise _budget_error(
+            f"{n_actors} actors exceed the predict budget POLYCHECK_MODEL_MAX_ACTORS = {settings.max_actors}"
+        )
+    samples = sum(len(actor.times) for actor in request.actors)
+    if samples > settings.max_history_samples:
+        raise _budget_error(
+            f"{samples} history samples exceed the predict budget POLYCHECK_MODEL_MAX_HISTORY_SAMPLES = "
+            f"{settings.max_history_samples}"
+        )
+
+
+def _history(index: int, actor: HistoryActor, last: float, window_s: float) -> Any:
+    """The actor's history relative to the request's latest instant ``last``, as an ``ActorHistory``.
+
+    Only the samples the resampling reads are converted: those of the last ``window_s`` seconds and the one
+    before (the grid is interpolated between them), so a long history costs its list slicing only. A history
+    that ends before ``last`` is extrapolated along its last step.
+    """
+    from polycheck_model.inference import ActorHistory
+
+    # bisect on the validated (increasing) list; one sample more than needed, against rounding of last - t
+    start = max(0, bisect.bisect_right(actor.times, last - window_s) - 2)
+    times = np.asarray(actor.times[start:], dtype=np.float64) - last
+    poses = np.asarray(actor.poses[start:], dtype=np.float64)
+    gap = -times[-1]
+    if gap > MAX_STALENESS_S:
+        raise _validation_error(
+            ("actors", index, "times"),
+            f"history ends {gap:.3f} s before the latest history "
+            f"instant of the request: expected at most {MAX_STALENESS_S} s",
+            "history_stale",
+        )
+    if gap > 0:  # extrapolate the last step to the common instant
+        # the step is >= MIN_TIME_STEP_S (validated), so the rate is bounded by the coordinates; the yaw
+        # step is taken the short way round (a heading crossing +-pi is not a fast turn)
+        step = poses[-1] - poses[-2]
+        step[2] = math.remainder(step[2], 2 * math.pi)
+        rate = step / (times[-1] - times[-2])
+        times = np.append(times, 0.0)
+        poses = np.vstack([poses, poses[-1] + rate * gap])
+    if actor.type == "pedestrian":
+        poses[:, 2] = np.nan
+    return ActorHistory(actor.id, times, poses, np.array(_extent(actor.shape, index)), actor.type)
+
+
+def _wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angles in [-pi, pi] (unchanged there): ``scale_frame`` is the unwrapped heading at t0, which a
+    long or spinning history can push past the +-1e4 rad that ``/v1/check`` accepts."""
+    a = np.asarray(angle, dtype=np.float64)
+    return np.where(np.abs(a) <= math.pi, a, np.remainder(a + math.pi, 2 * math.pi) - math.pi)
+
+
+def output_problem(pred: Any) -> tuple[int, str] | None:
+    """The first actor (row of ``pred``, and why) whose modes ``/v1/check`` would refuse, or None.
+
+    The last guard before answering (the model's own output is checked in ``Predictor.predict_batch``):
+    every coefficient of a mode that is sent (probability > 0) finite and within the schema's bounds
+    (|mean| <= ``schema.MAX_COORDINATE_M``, |log_scale| <= :data:`MAX_LOG_SCALE`), and at least one mode.
+    """
+    prob = np.asarray(pred.prob)
+    sent = prob > 0
+    with np.errstate(invalid="ignore"):
+        bad_mode = ~(np.abs(np.asarray(pred.mean)) <= schema.MAX_COORDINATE_M).all(axis=(2, 3))
+        if pred.log_scale is not None:
+            bad_mode |= ~(np.abs(np.asarray(pred.log_scale)) <= MAX_LOG_SCALE).all(axis=(2, 3))
+    bad = (bad_mode & sent).any(axis=1) | ~sent.any(axis=1) | ~np.isfinite(prob).all(axis=1)
+    rows = np.flatnonzero(bad)
+    if rows.size == 0:
+        return None
+    row = int(rows[0])
+    if not sent[row].any() or not np.isfinite(prob[row]).all():
+        return row, "the model gives this actor no mode of positive probability"
+    return row, (
+        f"a predicted coefficient leaves what /v1/check accepts (|mean| <= {schema.MAX_COORDINATE_M:g} m, "
+        f"|log_scale| <= {MAX_LOG_SCALE:g})"
+    )
+
+
+def _out_of_range(index: int, reason: str) -> RequestValidationError:
+    return _validation_error(
+        ("actors", index),
+        f"{reason}: its history (or a neighbour's) is outside what the model can predict from",
+        "prediction_out_of_range",
+    )
+
+
+def predict_job(
+    body: bytes,
+    media_in: str,
+    media_out: str,
+    holder: ModelHolder,
+    enqueued: float,
+    deadline: Deadline | None = None,
+) -> bytes:
+    """Decode, predict, encode (runs on a worker thread); raises RequestValidationError / ApiError.
+
+    ``deadline`` (the request's, from :func:`polycheck_server.routes.run_job`) is checked between the
+    stages and the type groups: a 503 ``deadline_exceeded`` once it passes, 499 when the client went.
+    """
+    try:
+        return _predict(body, media_in, media_out, holder, enqueued, deadline or Deadline())
+    except Stopped as exc:
+        raise stopped_error(exc, holder.service_settings or Settings()) from exc
+
+
+def _predict(
+    body: bytes, media_in: str, media_out: str, holder: ModelHolder, enqueued: float, deadline: Deadline
+) -> bytes:
+    from polycheck_model.inference import HistoryError, PredictionError, constant_velocity_predictions
+
+    deadline.check("waiting for a slot")
     t0 = time.perf_counter()
     request = codec.decode(PredictRequest, body, media_in)
+    check_budget(request, holder.settings)
+    deadline.check("validating the request")
     t1 = time.perf_counter()
-    last = max(actor.times[-1] for actor in request.actors)
-    histories = []
-    for i, actor in enumerate(request.actors):
-        times = np.asarray(actor.times, dtype=np.float64) - last
-        poses = np.asarray(actor.poses, dtype=np.float64)
-        gap = -times[-1]
-        if gap > MAX_STALENESS_S:
-            raise _validation_error(
-                ("actors", i, "times"),
-                f"history ends {gap:.3f} s before the latest history "
-                f"instant of the request: expected at most {MAX_STALENESS_S} s",
-                "history_stale",
-            )
-        if gap > 0:  # extrapolate the last segment to the common instant
-            rate = (poses[-1] - poses[-2]) / (times[-1] - times[-2])
-            times = np.append(times, 0.0)
-            poses = np.vstack([poses, poses[-1] + rate * gap])
-        if actor.type == "pedestrian":
-            poses[:, 2] = np.nan
-        histories.append(ActorHistory(actor.id, times, poses, np.array(_extent(actor.shape, i)), actor.type))
     predictors = holder.predictors
+    window_s = max([FALLBACK_HISTORY_S, *(p.history_s for p in predictors.values())])
+    last = max(actor.times[-1] for actor in request.actors)
+    histories = [_history(i, actor, last, window_s) for i, actor in enumerate(request.actors)]
     horizon = next(iter(predictors.values())).horizon_s if predictors else FALLBACK_HORIZON_S
     groups: dict[str, list[int]] = {}
     for i, h in enumerate(histories):
         groups.setdefault(h.agent_type if h.agent_type in predictors else "fallback", []).append(i)
-    results: dict[int, tuple[Any, int, str]] = {}
-    warnings: list[str] = []
+    predictions: dict[str, tuple[Any, list[int], str]] = {}
     for kind, members in groups.items():
+        deadline.check("predicting")
         try:
             if kind == "fallback":
-                pred = constant_velocity_predictions([histories[i] for i in members], horizon)
+                pred = constant_velocity_predictions(
+                    [histories[i] for i in members], horizon, min_history_s=FALLBACK_HISTORY_S
+                )
                 label = "CV (no model for this type)"
             else:
                 # every actor of the request is a neighbour candidate (as in training); targets: this group
@@ -249,34 +437,45 @@ def predict_job(body: bytes, media_in: str, media_out: str, holder: ModelHolder,
         except HistoryError as exc:
             index = exc.index if kind != "fallback" else members[exc.index]
             raise _validation_error(("actors", index, exc.field), exc.reason, "history_too_short") from exc
-        for j, i in enumerate(members):
-            results[i] = (pred, j, label)
+        except PredictionError as exc:
+            index = exc.index if kind != "fallback" else members[exc.index]
+            raise _out_of_range(index, exc.reason) from exc
+        problem = output_problem(pred)
+        if problem is not None:
+            raise _out_of_range(members[problem[0]], problem[1])
+        predictions[kind] = (pred, members, label)
     t2 = time.perf_counter()
-    actors = []
-    models = {}
-    for i, actor in enumerate(request.actors):
-        pred, j, label = results[i]
-        mean = pred.mean[j]
-        log_scale = pred.log_scale[j] if pred.log_scale is not None else None
-        modes = [
-            schema.PolynomialMode.model_construct(
-                probability=float(pred.prob[j, m]),
-                mean=mean[m].tolist(),
-                log_scale=None if log_scale is None else log_scale[m].tolist(),
-            )
-            for m in range(pred.n_modes)
-            if pred.prob[j, m] > 0
-        ]
-        actors.append(
-            schema.ActorIn.model_construct(
-                id=actor.id,
-                type=actor.type,
-                scale_frame=float(pred.scale_frame[j]),
-                shape=actor.shape,
-                modes=modes,
-            )
-        )
-        models[actor.id] = label
+    # Plain lists from whole arrays at once, and dicts rather than models: a tolist and a model_construct
+    # per mode made this phase 1.0-1.5 s of a 5,000-actor request; now 0.5-1.1 s, most of it Python's
+    # garbage collector walking the heap while the ~70 lists per actor are made (pydantic still writes
+    # the JSON, in ~60 ms: formatting the floats in Python instead was slower).
+    actors: list[dict[str, Any]] = [{} for _ in histories]
+    labels = [""] * len(histories)
+    for pred, members, label in predictions.values():
+        prob = pred.prob.tolist()
+        mean = pred.mean.tolist()
+        log_scale = None if pred.log_scale is None else pred.log_scale.tolist()
+        frame = _wrap_angle(pred.scale_frame).tolist()
+        for j, i in enumerate(members):
+            actor = request.actors[i]
+            actors[i] = {
+                "id": actor.id,
+                "type": actor.type,
+                "scale_frame": frame[j],
+                "shape": actor.shape,
+                "modes": [
+                    {
+                        "probability": p,
+                        "mean": mean[j][m],
+                        "log_scale": None if log_scale is None else log_scale[j][m],
+                    }
+                    for m, p in enumerate(prob[j])
+                    if p > 0
+                ],
+            }
+            labels[i] = label
+    models = {actor.id: label for actor, label in zip(request.actors, labels, strict=True)}
+    warnings = []
     if request.lanes:
         warnings.append("lanes were given but the loaded models do not use lane polylines")
     t3 = time.perf_counter()
@@ -287,7 +486,7 @@ def predict_job(body: bytes, media_in: str, media_out: str, holder: ModelHolder,
         "respond": 1e3 * (t3 - t2),
         "total": 1e3 * (t3 - enqueued),
     }
-    response = PredictResponse.model_construct(
+    response = _WireResponse.model_construct(
         prediction_time=request.prediction_time + last,
         horizon=horizon,
         actors=actors,
@@ -300,9 +499,9 @@ def predict_job(body: bytes, media_in: str, media_out: str, holder: ModelHolder,
 
 def register(app: FastAPI, settings: Settings) -> None:
     """Add ``POST /v1/predict`` and the ``model_loaded`` readiness check to the service's app."""
-    from polycheck_server.routes import raw_body_openapi, responses_openapi
+    from polycheck_server.routes import raw_body_openapi, responses_openapi, run_job
 
-    holder = ModelHolder(ModelSettings())  # type: ignore[call-arg]  # (pydantic-settings reads the env)
+    holder = ModelHolder(ModelSettings(), settings)  # type: ignore[call-arg]  # (pydantic-settings: env)
     app.state.model_holder = holder
     app.state.readiness_checks.append(holder.model_loaded)
     router = APIRouter()
@@ -330,14 +529,11 @@ def register(app: FastAPI, settings: Settings) -> None:
                 [{"loc": ["body"], "msg": reason, "type": "model_not_ready"}],
                 headers={"Retry-After": "1"},
             )
-        state = request.app.state
-        media_in = codec.request_media_type(request.headers.get("content-type"))
-        media_out = codec.negotiate(request.headers.get("accept"))
-        body = await codec.read_body(request, state.settings.max_body_bytes)
-        out, _ = await state.admission.run(
-            predict_job, body, media_in, media_out, holder, time.perf_counter()
-        )
-        return Response(out, media_type=media_out)
+        out: bytes = await run_job(request, _job, route="/v1/predict")
+        return Response(out, media_type=codec.negotiate(request.headers.get("accept")))
+
+    def _job(body: bytes, media_in: str, media_out: str, enqueued: float, deadline: Deadline) -> bytes:
+        return predict_job(body, media_in, media_out, holder, enqueued, deadline)
 
     app.include_router(router)
     holder.start()

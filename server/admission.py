@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import asyncio
 import contextvars
+import itertools
 import time
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
-from typing import Any, TypeVar
+from concurrent.futures import ThreadPoolExecutor
+from typing import TypeVar
 
 from .errors import ApiError
 
@@ -53,6 +54,8 @@ class Admission:
         self.waiting = 0
         self.rejected = 0
         self._slots = asyncio.Semaphore(max_inflight)
+        self._started: dict[int, float] = {}  # running job -> time.perf_counter() at its start
+        self._keys = itertools.count()
         self._loop = asyncio.get_running_loop()
         self._executor = ThreadPoolExecutor(max_workers=max_inflight, thread_name_prefix=thread_name)
 
@@ -60,13 +63,17 @@ class Admission:
         if self._on_change is not None:
             self._on_change(self.running, self.waiting)
 
-    def _release(self) -> None:
+    def _release(self, key: int) -> None:
+        self._started.pop(key, None)
         self.running -= 1
         self._slots.release()
         self._changed()
 
-    def _on_done(self, _future: Future[Any]) -> None:
-        self._loop.call_soon_threadsafe(self._release)
+    def stuck(self, seconds: float) -> bool:
+        """Whether every slot has been busy with one job for longer than ``seconds`` (a job that ignores
+        its deadline): readiness turns false, so an orchestrator stops sending traffic here."""
+        now = time.perf_counter()
+        return self.running >= self.max_inflight and all(now - t > seconds for t in self._started.values())
 
     async def run(self, fn: Callable[..., T], *args: object) -> tuple[T, float]:
         """Run ``fn(*args)`` on a worker thread once a slot is free: ``(result, queue wait in ms)``.
@@ -88,14 +95,16 @@ class Admission:
             self.waiting -= 1
         wait_ms = 1e3 * (time.perf_counter() - queued)
         self.running += 1
+        key = next(self._keys)
+        self._started[key] = time.perf_counter()
         self._changed()
         try:
             context = contextvars.copy_context()
             future = self._executor.submit(context.run, fn, *args)
         except BaseException:
-            self._release()
+            self._release(key)
             raise
-        future.add_done_callback(self._on_done)
+        future.add_done_callback(lambda _f: self._loop.call_soon_threadsafe(self._release, key))
         return await asyncio.wrap_future(future), wait_ms
 
     def shutdown(self) -> None:

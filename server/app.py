@@ -43,6 +43,7 @@ from typing import Any
 
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
+from pydantic import BaseModel
 
 from . import schema
 from .admission import Admission
@@ -50,7 +51,7 @@ from .errors import install_handlers
 from .logs import configure_logging
 from .metrics import Metrics
 from .middleware import ServiceMiddleware
-from .routes import router
+from .routes import REQUEST_MODELS, router
 from .settings import Settings
 
 log = logging.getLogger("polycheck_server")
@@ -123,7 +124,8 @@ def _openapi(app: FastAPI) -> Callable[[], dict[str, Any]]:
                 title=app.title, version=app.version, description=app.description, routes=app.routes
             )
             components = spec.setdefault("components", {}).setdefault("schemas", {})
-            for model in _EXTRA_SCHEMAS:
+            models: list[type[BaseModel]] = [*_EXTRA_SCHEMAS, *REQUEST_MODELS]
+            for model in dict.fromkeys(models):
                 model_schema = model.model_json_schema(ref_template="#/components/schemas/{model}")
                 for name, definition in model_schema.pop("$defs", {}).items():
                     components[name] = definition  # the request (validation) form wins
@@ -203,7 +205,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.metrics = metrics
     app.state.warmup = warmup
-    app.state.readiness_checks = [warmup.kernels_compiled]
+
+    def slots_not_stuck() -> bool:
+        """False while every worker slot has run one job for longer than the request deadline."""
+        admission = getattr(app.state, "admission", None)
+        return admission is None or not admission.stuck(settings.request_timeout_s)
+
+    app.state.readiness_checks = [warmup.kernels_compiled, slots_not_stuck]
     install_handlers(app)
     app.include_router(router)
     app.state.plugins = load_plugins(app, settings)

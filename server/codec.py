@@ -8,9 +8,11 @@ limit, msgpack's too) give 400; schema violations give 422 with the JSON path of
 
 from __future__ import annotations
 
-from typing import Final, TypeVar
+from collections.abc import Callable
+from typing import Any, Final, TypeVar
 
 import msgpack
+import pydantic_core
 from fastapi import Request
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, ValidationError
@@ -153,21 +155,41 @@ async def read_body(request: Request, limit: int) -> bytes:
     return b"".join(chunks)
 
 
-def decode(model: type[M], body: bytes, media: str) -> M:
+def decode(
+    model: type[M],
+    body: bytes,
+    media: str,
+    precheck: Callable[[Any], None] | None = None,
+    precheck_bytes: int = 1 << 20,
+) -> M:
     """Validate ``body`` as ``model``.
 
+    With ``precheck``, a msgpack body or a JSON body over ``precheck_bytes`` is parsed into plain objects
+    first and ``precheck(value)`` runs on them before the validation (the cost model refuses oversized
+    requests there, before paying for validation); smaller JSON bodies are validated in one pass.
+
     Raises a 400 ApiError for malformed bytes, RequestValidationError (422) for schema problems, their
-    locations prefixed with ``"body"``.
+    locations prefixed with ``"body"``; whatever ``precheck`` raises.
     """
     if not body:
         raise _error(400, "invalid_body", "the body is empty")
     try:
-        if media == JSON:
+        if media == JSON and (precheck is None or len(body) <= precheck_bytes):
             return model.model_validate_json(body)
-        try:
-            value = msgpack.unpackb(body, raw=False, strict_map_key=True, use_list=True)
-        except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError, TypeError) as exc:
-            raise _error(400, "invalid_body", f"invalid msgpack: {type(exc).__name__}: {exc}"[:300]) from exc
+        if media == JSON:
+            try:
+                value = pydantic_core.from_json(body, allow_inf_nan=True)
+            except ValueError as exc:
+                raise _error(400, "invalid_body", f"invalid JSON: {exc}"[:300]) from exc
+        else:
+            try:
+                value = msgpack.unpackb(body, raw=False, strict_map_key=True, use_list=True)
+            except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError, TypeError) as exc:
+                raise _error(
+                    400, "invalid_body", f"invalid msgpack: {type(exc).__name__}: {exc}"[:300]
+                ) from exc
+        if precheck is not None:
+            precheck(value)
         return model.model_validate(value)
     except ValidationError as exc:
         errors = exc.errors(include_url=False, include_input=False, include_context=False)

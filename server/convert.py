@@ -19,18 +19,19 @@ from itertools import chain
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
 from polycheck.checking import CheckResult
+from polycheck.deadline import Deadline
 from polycheck.fitting import fit, max_corner_error
 from polycheck.plans import EgoPlans
-from polycheck.predictions import Actor, PolyMode, Predictions
+from polycheck.predictions import Actor, PolyMode, Predictions, check_log_scale
 from polycheck.predictions import WaypointMode as LibraryWaypointMode
 from polycheck.shapes import Box, Circle, Compound, Polygon, Shape, extent_of
 from polycheck.static import StaticObstacles
 from polycheck.trajectory import PolyTrajectory
 
 from . import schema
-from .settings import WORK_STEP_S
 
 Loc = tuple[str | int, ...]
 
@@ -74,20 +75,6 @@ def checked_horizon(request: schema.CheckRequest) -> float:
         if isinstance(mode, schema.WaypointMode)
     ]
     return max([request.horizon, *ends])
-
-
-def check_work(request: schema.CheckRequest) -> tuple[int, int, int, int]:
-    """Size a check: ``(work, plans, actor_modes, steps)``.
-
-    work = plans × (actor modes + static obstacles) × steps, steps = ceil(horizon / 0.1 s)
-    (``options.times``: their count, if larger).
-    """
-    n_plans = len(request.plans)
-    n_slots = sum(len(actor.modes) for actor in request.actors) + len(request.static_obstacles)
-    steps = max(1, math.ceil(checked_horizon(request) / WORK_STEP_S - 1e-9))
-    if request.options.times is not None:
-        steps = max(steps, len(request.options.times))
-    return n_plans * n_slots * steps, n_plans, n_slots, steps
 
 
 def fit_work(modes: Sequence[schema.WaypointMode], candidates: int) -> int:
@@ -189,7 +176,9 @@ def fit_mode(
     return traj, error
 
 
-def predictions(request: schema.CheckRequest, warnings: list[str], max_fit_work: int) -> Predictions:
+def predictions(
+    request: schema.CheckRequest, warnings: list[str], deadline: Deadline | None = None
+) -> Predictions:
     """Build the request's actors as :class:`Predictions` via ``from_actors``.
 
     Waypoint modes are checked as waypoints, or fitted with ``options.fit_degree``.
@@ -199,16 +188,7 @@ def predictions(request: schema.CheckRequest, warnings: list[str], max_fit_work:
     the request's ``horizon`` in every case, a request without polynomial modes gets one extra actor of
     probability 0 (never takes part) whose polynomial carries T; it is dropped from the response.
     """
-    degree = request.options.fit_degree
-    if degree is not None:
-        modes = [m for a in request.actors for m in a.modes if isinstance(m, schema.WaypointMode)]
-        work = fit_work(modes, 1)
-        if work > max_fit_work:
-            raise InputError(
-                ("options", "fit_degree"),
-                f"fitting {work} waypoints exceeds the fit budget POLYCHECK_MAX_FIT_WORK = {max_fit_work}",
-                "fit_budget",
-            )
+    degree = request.options.fit_degree  # its budget: polycheck_server.cost (fit_work)
     actors = []
     for a, actor in enumerate(request.actors):
         loc: Loc = ("actors", a)
@@ -225,6 +205,8 @@ def predictions(request: schema.CheckRequest, warnings: list[str], max_fit_work:
                     )
                 )
             elif degree is not None:
+                if deadline is not None:
+                    deadline.check("fitting the waypoint modes")
                 if mode.end_time < request.horizon - 1e-9:
                     raise InputError(
                         (*loc, "modes", m, "times" if mode.times is not None else "poses"),
@@ -382,13 +364,14 @@ def _unique_ids(items: Sequence[Any], name: str) -> None:
         seen[item.id] = i
 
 
-def check_inputs(request: schema.CheckRequest, max_fit_work: int) -> CheckInputs:
-    """Everything :func:`polycheck.check` needs for ``request`` (raises :class:`InputError`)."""
+def check_inputs(request: schema.CheckRequest, deadline: Deadline | None = None) -> CheckInputs:
+    """Everything :func:`polycheck.check` needs for ``request`` (raises :class:`InputError`; ``deadline``
+    is checked between fitted modes)."""
     _unique_ids(request.actors, "actors")
     _unique_ids(request.plans, "plans")
     _unique_ids(request.static_obstacles, "static_obstacles")
     warnings: list[str] = []
-    pred = predictions(request, warnings, max_fit_work)
+    pred = predictions(request, warnings, deadline)
     ego = plans(request)
     offset = request.plan_time_offset
     starts = np.asarray(ego.start_time) + offset
@@ -401,7 +384,21 @@ def check_inputs(request: schema.CheckRequest, max_fit_work: int) -> CheckInputs
             f"plan {p} starts {float(starts[p])!r} s after prediction_time, beyond the checked "
             f"horizon {pred.horizon!r} s",
         )
+    ends = np.asarray(ego.end_time) + offset
+    early = np.flatnonzero(ends < 0.0)
+    if early.size:  # nothing of it is checked: an answer would say "free" about nothing
+        p = int(early[0])
+        raise InputError(
+            ("plans", p),
+            f"plan {p} ends {float(ends[p])!r} s after prediction_time, before it: no instant of the plan "
+            "lies in the predictions' horizon",
+        )
     opts = request.options
+    if opts.times is not None and not any(0.0 <= t <= pred.horizon + 1e-9 for t in opts.times):
+        raise InputError(
+            ("options", "times"),
+            f"no time lies in the checked horizon [0, {pred.horizon!r}] s: nothing would be checked",
+        )
     options: dict[str, Any] = {
         "times": None if opts.times is None else np.asarray(opts.times, dtype=np.float64),
         "plan_time_offset": offset,
@@ -487,9 +484,17 @@ def check_response(
 
 # -- fitting -----------------------------------------------------------------------------------------------
 def fit_response(
-    request: schema.FitRequest, max_fit_work: int, timing_ms: dict[str, float]
+    request: schema.FitRequest,
+    max_fit_work: int,
+    timing_ms: dict[str, float],
+    deadline: Deadline | None = None,
 ) -> schema.FitResponse:
-    """Fit every waypoint mode of ``request`` (``/v1/fit``); raises :class:`InputError`."""
+    """Fit every waypoint mode of ``request`` (``/v1/fit``); raises :class:`InputError`.
+
+    ``deadline`` is checked before every fit. A fit whose polynomial ``/v1/check`` would refuse (a
+    coefficient or a log-scale beyond the schema's limits) is a 422 at its mode: the response is always a
+    valid ``/v1/check`` input.
+    """
     _unique_ids(request.actors, "actors")
     horizon = request.horizon
     if horizon is None:
@@ -520,6 +525,8 @@ def fit_response(
                 )
             best: tuple[float, int, Any] | None = None
             for degree in degrees:
+                if deadline is not None:
+                    deadline.check("fitting the waypoint modes")
                 traj, error = fit_mode(mode, degree, horizon, extent, loc)
                 if best is None or error < best[0]:
                     best = (error, degree, traj)
@@ -538,13 +545,22 @@ def fit_response(
                     f"actors[{a}] mode {m}: its waypoints end at {mode.end_time!r} s, before the "
                     f"horizon {horizon!r} s: the polynomial extrapolates beyond"
                 )
-            fitted_modes.append(
-                schema.PolynomialMode(
+            try:
+                fitted = schema.PolynomialMode(
                     probability=mode.probability,
                     mean=np.asarray(traj.mean).tolist(),
                     log_scale=None if traj.log_scale is None else np.asarray(traj.log_scale).tolist(),
                 )
-            )
+                if fitted.log_scale is not None:
+                    check_log_scale("log_scale", np.asarray(fitted.log_scale)[:2])
+            except (ValidationError, ValueError) as exc:
+                first = exc.errors()[0]["msg"] if isinstance(exc, ValidationError) else str(exc)
+                raise InputError(
+                    (*loc, "poses"),
+                    f"the degree-{degree} polynomial fitted to these waypoints is outside what /v1/check "
+                    f"accepts ({first}): check the poses and scales",
+                ) from exc
+            fitted_modes.append(fitted)
             fits.append(schema.FitInfo(actor_id=actor.id, mode=m, degree=degree, max_corner_error=error))
         out_actors.append(
             schema.ActorIn(

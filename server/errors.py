@@ -141,9 +141,16 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     400: {"description": "Malformed body: invalid JSON or msgpack, not UTF-8, nested too deeply"},
     401: {"description": "Missing or wrong bearer token (when POLYCHECK_API_TOKEN is set)"},
     406: {"description": "The Accept header names no format the service speaks (JSON, msgpack)"},
+    408: {"description": "The body did not arrive within POLYCHECK_REQUEST_TIMEOUT_S"},
     413: {"description": "Body larger than POLYCHECK_MAX_BODY_BYTES, or work over a budget"},
-    415: {"description": "Content-Type is neither application/json nor application/msgpack"},
+    415: {
+        "description": "Content-Type is neither application/json nor application/msgpack, or a "
+        "Content-Encoding other than identity"
+    },
     422: {"description": "A field is invalid; `detail[].loc` is its JSON path"},
-    503: {"description": "Too many checks running and waiting (Retry-After: 1)"},
+    503: {
+        "description": "Too many checks running and waiting (`overloaded`, Retry-After: 1), or the work "
+        "took longer than its deadline (`deadline_exceeded`: POLYCHECK_REQUEST_TIMEOUT_S, X-Request-Timeout)"
+    },
     500: {"description": "Internal error"},
 }

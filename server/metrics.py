@@ -81,6 +81,15 @@ class Metrics:
         self.rejected = Counter(
             "polycheck_rejected", "Requests refused before the kernel", ["reason"], registry=r
         )
+        self.deadline_stops = Counter(
+            "polycheck_deadline_stops", "Requests whose work a deadline stopped (503)", ["route"], registry=r
+        )
+        self.disconnects = Counter(
+            "polycheck_disconnects",
+            "Requests whose client went away before the answer (work cancelled)",
+            ["route"],
+            registry=r,
+        )
         self.running = Gauge(
             "polycheck_checks_running", "Jobs on worker threads", registry=r, multiprocess_mode="livesum"
         )

@@ -23,6 +23,7 @@ from .logs import current_request_id, reset_request_id, set_request_id
 from .metrics import Metrics
 
 log = logging.getLogger("polycheck_server.access")
+errors_log = logging.getLogger("polycheck_server")
 
 #: Paths that never need a token and bypass admission control.
 PROBES = frozenset({"/livez", "/readyz"})
@@ -90,12 +91,14 @@ class ServiceMiddleware:
         request_id = request_id or uuid.uuid4().hex
         token = set_request_id(request_id)
         status = 500
+        started_response = False
         rid_header = (b"x-request-id", request_id.encode())
 
         async def send_with_id(message: Message) -> None:
-            nonlocal status
+            nonlocal status, started_response
             if message["type"] == "http.response.start":
                 status = int(message["status"])
+                started_response = True
                 message = {**message, "headers": [*message.get("headers", ()), rid_header]}
             await send(message)
 
@@ -104,9 +107,36 @@ class ServiceMiddleware:
                 status = await self._unauthorised(send_with_id)
             else:
                 await self.app(scope, receive, send_with_id)
+        except Exception as exc:
+            # answered here, while the request id is still set: Starlette's outermost error middleware
+            # would run after it is reset and log and answer with "-"
+            errors_log.error("unhandled error", exc_info=exc)
+            if not started_response:
+                await self._internal_error(send_with_id)
         finally:
             self._record(scope, status, time.perf_counter() - started)
             reset_request_id(token)
+
+    async def _internal_error(self, send: Send) -> None:
+        body = json.dumps(
+            {
+                "error": "internal_error",
+                "message": "internal error (logged with this request id)",
+                "detail": [],
+                "request_id": current_request_id(),
+            }
+        ).encode()
+        await send(
+            {
+                "type": "http.response.start",
+                "status": 500,
+                "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode()),
+                ],
+            }
+        )
+        await send({"type": "http.response.body", "body": body})
 
     def _record(self, scope: Scope, status: int, seconds: float) -> None:
         route: Any = scope.get("route")

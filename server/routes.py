@@ -3,16 +3,27 @@
 The POST routes read the raw body (``openapi_extra`` documents it, in both formats), dispatch on
 Content-Type, and hand the bytes to a worker thread through admission control; nothing CPU-heavy runs on
 the event loop, so the probes stay answerable while checks run.
+
+Every POST request has a :class:`polycheck.deadline.Deadline` (``POLYCHECK_REQUEST_TIMEOUT_S``, or less
+with ``X-Request-Timeout``) from its arrival: an unread body past it is a 408, work past it stops and is a
+503 ``deadline_exceeded``. While the work runs, a task waits for the client's ``http.disconnect``; if it
+comes first the deadline is cancelled (the worker thread stops within one plan group and frees its slot)
+and the request is logged as a disconnect (status 499), never as an error.
 """
 
 from __future__ import annotations
 
+import asyncio
+import math
 import time
 from collections.abc import Callable
 from typing import Any
 
 from fastapi import APIRouter, Request
+from starlette.requests import ClientDisconnect
 from starlette.responses import JSONResponse, Response
+
+from polycheck.deadline import Deadline
 
 from . import codec, schema, service
 from .admission import Admission
@@ -27,8 +38,16 @@ def _ref(name: str) -> dict[str, str]:
     return {"$ref": f"#/components/schemas/{name}"}
 
 
+#: Models of raw request bodies (the routes never take them as parameters, so FastAPI does not put them
+#: in the OpenAPI components: the app adds these, plug-ins' included).
+REQUEST_MODELS: list[type[Any]] = []
+
+
 def raw_body_openapi(model: type[Any]) -> dict[str, Any]:
-    """``openapi_extra`` of a raw-body route that takes ``model`` as JSON or msgpack."""
+    """``openapi_extra`` of a raw-body route that takes ``model`` as JSON or msgpack (``model`` is added to
+    the document's components)."""
+    if model not in REQUEST_MODELS:
+        REQUEST_MODELS.append(model)
     schema_ref = _ref(model.__name__)
     return {
         "requestBody": {
@@ -49,20 +68,122 @@ def responses_openapi(model: type[Any]) -> dict[int | str, dict[str, Any]]:
     return out
 
 
-async def _run(request: Request, job: Callable[..., service.Outcome], route: str) -> Response:
+#: Header with which a client asks for a shorter deadline than POLYCHECK_REQUEST_TIMEOUT_S (seconds).
+TIMEOUT_HEADER = "x-request-timeout"
+#: Status logged for a request whose client went away before the answer (nginx's convention).
+CLIENT_CLOSED = 499
+
+
+def request_timeout(request: Request, settings: Settings) -> float:
+    """Seconds this request may take: ``X-Request-Timeout`` capped by ``POLYCHECK_REQUEST_TIMEOUT_S``.
+
+    Raises:
+        ApiError: 422 at ``["header", "x-request-timeout"]`` unless the header is a number > 0.
+    """
+    cap = settings.request_timeout_s
+    raw = request.headers.get(TIMEOUT_HEADER)
+    if raw is None:
+        return cap
+    try:
+        asked = float(raw)
+    except ValueError:
+        asked = math.nan
+    if not (math.isfinite(asked) and asked > 0):
+        message = f"X-Request-Timeout = {raw[:40]!r}: expected seconds > 0 (at most {cap:g} are used)"
+        raise ApiError(
+            422,
+            "validation_error",
+            message,
+            [{"loc": ["header", TIMEOUT_HEADER], "msg": message, "type": "value_error"}],
+        )
+    return min(asked, cap)
+
+
+def _check_encoding(request: Request) -> None:
+    encoding = request.headers.get("content-encoding", "identity").strip().lower()
+    if encoding not in ("", "identity"):
+        message = f"Content-Encoding {encoding[:40]!r} is not supported: send the body unencoded (identity)"
+        raise ApiError(
+            415,
+            "unsupported_media_type",
+            message,
+            [{"loc": ["header", "content-encoding"], "msg": message, "type": "unsupported_media_type"}],
+        )
+
+
+async def _disconnected(request: Request) -> None:
+    """Return when the client has gone (the body is already read: the next ASGI message is the
+    disconnect, or uvicorn's note that the response is complete)."""
+    while True:
+        message = await request.receive()
+        if message["type"] == "http.disconnect":
+            return
+
+
+async def run_job(request: Request, job: Callable[..., Any], *args: object, route: str) -> Any:
+    """Read the body and run ``job(body, media_in, media_out, *args, enqueued, deadline)`` under the
+    request's deadline, cancelled if the client disconnects: the job's result.
+
+    Raises:
+        ApiError: 408 (body not read in time), 415, 413, 406, 503 (overloaded, or the deadline passed),
+            499 (client gone: logged, never sent), or whatever the job raised.
+    """
     state = request.app.state
     settings: Settings = state.settings
     metrics: Metrics = state.metrics
     admission: Admission = state.admission
     try:
-        media_in = codec.request_media_type(request.headers.get("content-type"))
-        media_out = codec.negotiate(request.headers.get("accept"))
-        body = await codec.read_body(request, settings.max_body_bytes)
-        enqueued = time.perf_counter()
-        outcome, _ = await admission.run(job, body, media_in, media_out, settings, enqueued)
+        timeout = request_timeout(request, settings)
+        deadline = Deadline(timeout, timer=False)
+        loop = asyncio.get_running_loop()
+        expiry = loop.call_later(timeout, deadline.expire)
+        try:
+            _check_encoding(request)
+            media_in = codec.request_media_type(request.headers.get("content-type"))
+            media_out = codec.negotiate(request.headers.get("accept"))
+            try:
+                body = await asyncio.wait_for(codec.read_body(request, settings.max_body_bytes), timeout)
+            except ClientDisconnect:
+                metrics.disconnects.labels(route).inc()
+                raise ApiError(CLIENT_CLOSED, "client_disconnected", "the client disconnected") from None
+            except TimeoutError:
+                message = f"the body was not received within {timeout:g} s (POLYCHECK_REQUEST_TIMEOUT_S)"
+                raise ApiError(
+                    408, "body_timeout", message, [{"loc": ["body"], "msg": message, "type": "body_timeout"}]
+                ) from None
+            request.state.bytes_in = len(body)
+            enqueued = time.perf_counter()
+            work = asyncio.ensure_future(
+                admission.run(job, body, media_in, media_out, *args, enqueued, deadline)
+            )
+            gone = asyncio.ensure_future(_disconnected(request))
+            try:
+                await asyncio.wait({work, gone}, return_when=asyncio.FIRST_COMPLETED)
+            finally:
+                gone.cancel()
+            if not work.done():
+                deadline.cancel("the client disconnected")
+                work.cancel()  # a job still queued never starts; a running one stops at the flag
+                metrics.disconnects.labels(route).inc()
+                raise ApiError(CLIENT_CLOSED, "client_disconnected", "the client disconnected")
+            result, _ = work.result()
+        finally:
+            expiry.cancel()
     except ApiError as exc:
-        metrics.rejected.labels(exc.error).inc()
+        if exc.error == "deadline_exceeded":
+            metrics.deadline_stops.labels(route).inc()
+        if exc.status != CLIENT_CLOSED:
+            metrics.rejected.labels(exc.error).inc()
         raise
+    return result
+
+
+async def _run(request: Request, job: Callable[..., service.Outcome], route: str) -> Response:
+    metrics: Metrics = request.app.state.metrics
+    settings: Settings = request.app.state.settings
+    outcome: service.Outcome = await run_job(request, job, settings, route=route)
+    media_out = codec.negotiate(request.headers.get("accept"))
+    body_size = getattr(request.state, "bytes_in", 0)
     for stage in ("queue", "parse", "convert", "check", "respond"):
         if stage in outcome.timing_ms:
             metrics.stage.labels(stage).observe(outcome.timing_ms[stage] / 1e3)
@@ -70,7 +191,7 @@ async def _run(request: Request, job: Callable[..., service.Outcome], route: str
         metrics.kernel.labels(route).observe(outcome.timing_ms["check"] / 1e3)
     metrics.plans.inc(outcome.plans)
     request.state.log_fields = {
-        "bytes_in": len(body),
+        "bytes_in": body_size,
         "plans": outcome.plans,
         **{f"{k}_ms": round(v, 3) for k, v in outcome.timing_ms.items() if "_" not in k},
     }

@@ -17,9 +17,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import codec, convert, schema
+from polycheck.deadline import Deadline
+from polycheck.errors import DeadlineExceeded, Stopped
+
+from . import codec, convert, cost, schema
 from .errors import ApiError
-from .settings import WORK_STEP_S, Settings
+from .settings import Settings
 
 log = logging.getLogger("polycheck_server.service")
 
@@ -62,28 +65,54 @@ def _kernel_error(
     return _input_error(convert.InputError(loc, message))
 
 
-def check(body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float) -> Outcome:
+def stopped_error(exc: Stopped, settings: Settings) -> ApiError:
+    """The answer to work a deadline stopped: 503 ``deadline_exceeded`` (or 499 when the client went)."""
+    if not isinstance(exc, DeadlineExceeded):
+        return ApiError(499, "client_disconnected", str(exc))
+    message = (
+        f"{exc}: the request took longer than its deadline (POLYCHECK_REQUEST_TIMEOUT_S = "
+        f"{settings.request_timeout_s:g} s, or X-Request-Timeout); send fewer plans, actors or modes, "
+        "or a shorter horizon"
+    )
+    return ApiError(
+        503, "deadline_exceeded", message, [{"loc": ["body"], "msg": message, "type": "deadline_exceeded"}]
+    )
+
+
+def check(
+    body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
+) -> Outcome:
     """Answer ``POST /v1/check``: raw bytes in, encoded bytes out.
 
     Raises ApiError / RequestValidationError. ``enqueued`` is the ``time.perf_counter()`` at which the
-    job was handed to admission control.
+    job was handed to admission control; ``deadline`` stops the work (503) or cancels it (client gone).
     """
+    try:
+        return _check(body, media_in, media_out, settings, enqueued, deadline)
+    except Stopped as exc:
+        raise stopped_error(exc, settings) from exc
+
+
+def _check(
+    body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
+) -> Outcome:
     from polycheck.checking import check as polycheck_check
 
+    deadline.check("waiting for a slot")
     t0 = time.perf_counter()
-    request = codec.decode(schema.CheckRequest, body, media_in)
+    request = codec.decode(
+        schema.CheckRequest,
+        body,
+        media_in,
+        lambda raw: cost.over_budget(cost.raw_check_terms(raw, settings)),
+        cost.PRECHECK_BYTES,
+    )
     t1 = time.perf_counter()
-    work, n_plans, n_slots, steps = convert.check_work(request)
-    if work > settings.max_work:
-        message = (
-            f"work {work:,} = {n_plans} plans × {n_slots} actor modes and static obstacles × {steps} steps "
-            f"of {WORK_STEP_S} s exceeds the budget POLYCHECK_MAX_WORK = {settings.max_work:,}"
-        )
-        raise ApiError(
-            413, "work_budget_exceeded", message, [{"loc": ["body"], "msg": message, "type": "work_budget"}]
-        )
+    cost.over_budget(cost.check_terms(request, settings))
+    n_plans = len(request.plans)
+    deadline.check("validating the request")
     try:
-        inputs = convert.check_inputs(request, settings.max_fit_work)
+        inputs = convert.check_inputs(request, deadline)
     except convert.InputError as exc:
         raise _input_error(exc) from exc
     t2 = time.perf_counter()
@@ -93,6 +122,7 @@ def check(body: bytes, media_in: str, media_out: str, settings: Settings, enqueu
             inputs.plans,
             static=inputs.static,
             threads=settings.kernel_threads,
+            deadline=deadline,
             **inputs.options,
         )
     except (ValueError, TypeError) as exc:
@@ -113,14 +143,26 @@ def check(body: bytes, media_in: str, media_out: str, settings: Settings, enqueu
     return Outcome(codec.encode(response, media_out), timing, n_plans)
 
 
-def fit(body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float) -> Outcome:
-    """Answer ``POST /v1/fit``: raw bytes in, encoded bytes out."""
+def fit(
+    body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
+) -> Outcome:
+    """Answer ``POST /v1/fit``: raw bytes in, encoded bytes out (``deadline`` as for :func:`check`)."""
+    try:
+        return _fit(body, media_in, media_out, settings, enqueued, deadline)
+    except Stopped as exc:
+        raise stopped_error(exc, settings) from exc
+
+
+def _fit(
+    body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
+) -> Outcome:
+    deadline.check("waiting for a slot")
     t0 = time.perf_counter()
-    request = codec.decode(schema.FitRequest, body, media_in)
+    request = codec.decode(schema.FitRequest, body, media_in, lambda raw: _fit_precheck(raw, settings))
     t1 = time.perf_counter()
     timing = {"queue": 1e3 * (t0 - enqueued), "parse": 1e3 * (t1 - t0)}
     try:
-        response = convert.fit_response(request, settings.max_fit_work, {})
+        response = convert.fit_response(request, settings.max_fit_work, {}, deadline)
     except convert.InputError as exc:
         if exc.kind == "fit_budget":
             raise ApiError(
@@ -135,6 +177,22 @@ def fit(body: bytes, media_in: str, media_out: str, settings: Settings, enqueued
     timing["total"] = 1e3 * (t2 - enqueued)
     response.timing_ms = timing
     return Outcome(codec.encode(response, media_out), timing, 0)
+
+
+def _fit_precheck(raw: object, settings: Settings) -> None:
+    waypoints = cost.raw_fit_work(raw)
+    cost.over_budget(
+        [
+            cost.Term(
+                "fit_work",
+                waypoints,
+                settings.max_fit_work,
+                "POLYCHECK_MAX_FIT_WORK",
+                ("actors",),
+                "waypoints × candidate degrees",
+            )
+        ]
+    )
 
 
 def warm_up(threads: int) -> None:

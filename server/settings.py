@@ -15,10 +15,18 @@ spawned worker processes (``--workers N``) read exactly what the parent was give
 - ``POLYCHECK_MAX_QUEUE`` (max(8, 4 × max inflight)): checks waiting for a slot per worker; beyond: 503 +
   ``Retry-After: 1``.
 - ``POLYCHECK_MAX_BODY_BYTES`` (8 MiB): larger request bodies get 413.
-- ``POLYCHECK_MAX_WORK`` (50,000,000): budget of plans × actor modes (static obstacles included) ×
-  ceil(horizon / 0.1 s); beyond: 413.
+- ``POLYCHECK_MAX_WORK`` (50,000,000): budget of plans × (actor modes + static pieces) ×
+  ceil(horizon / 0.1 s); beyond: 413 (the cost model: :mod:`polycheck_server.cost`).
+- ``POLYCHECK_MAX_SHAPE_WORK`` (1,000,000): plans × mode-vertices of actors whose shape has a part over
+  16 vertices (the python-fcl path); beyond: 413.
+- ``POLYCHECK_MAX_STATIC_VERTICES`` (20,000): vertices of all static polygons; beyond: 413.
 - ``POLYCHECK_MAX_FIT_WORK`` (2,000,000): budget of waypoints × candidate degrees for ``/v1/fit`` and
   ``options.fit_degree``; beyond: 413.
+- ``POLYCHECK_REQUEST_TIMEOUT_S`` (2): seconds a POST request may take from its arrival (reading the
+  body, waiting for a slot, the work); a client may ask for less with the ``X-Request-Timeout`` header
+  (seconds). Past it the work stops (the kernels check between plan groups) and the answer is 503
+  ``deadline_exceeded``; a body still unread then gets 408. A client that disconnects cancels its work the
+  same way.
 - ``POLYCHECK_LOG_LEVEL`` (``info``), ``POLYCHECK_LOG_JSON`` (true: one JSON object per line).
 - ``POLYCHECK_PLUGINS`` (``*``): entry points of ``polycheck.routers`` to load: ``*`` all, empty none, or
   comma-separated names.
@@ -61,6 +69,9 @@ class Settings(BaseSettings):
     max_body_bytes: int = Field(default=8 * 1024 * 1024, ge=1024)
     max_work: int = Field(default=50_000_000, ge=1)
     max_fit_work: int = Field(default=2_000_000, ge=1)
+    max_shape_work: int = Field(default=1_000_000, ge=1)
+    max_static_vertices: int = Field(default=20_000, ge=3)
+    request_timeout_s: float = Field(default=2.0, gt=0, le=3600)
     log_level: Literal["debug", "info", "warning", "error"] = "info"
     log_json: bool = True
     plugins: str = "*"

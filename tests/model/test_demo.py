@@ -44,7 +44,7 @@ def test_summary_equals_an_in_process_check_of_request_json(demo_out: Path) -> N
 
     body = (demo_out / "request.json").read_bytes()
     request = schema.CheckRequest.model_validate_json(body)
-    inputs = convert.check_inputs(request, 10**9)
+    inputs = convert.check_inputs(request)
     res = check(inputs.predictions, inputs.plans, **inputs.options)
     rows = json.loads((demo_out / "summary.json").read_text())["plans"]
     assert [r["id"] for r in rows] == [p.id for p in request.plans]

@@ -2,21 +2,35 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import threading
 from pathlib import Path
+from typing import Any
+from unittest import mock
 
 import numpy as np
 import pytest
 import torch
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 from model_helpers import straight_track
+from polycheck_model import inference
 from polycheck_model.checkpoint import load_checkpoint
 from polycheck_model.convert import mode_probabilities, polynomial_predictions, waypoint_predictions
-from polycheck_model.data import WindowConfig, make_windows
-from polycheck_model.inference import ActorHistory, HistoryError, Predictor, constant_velocity_predictions
-from polycheck_model.network import ModelConfig, PredictorNetwork, batch_from_windows
+from polycheck_model.data import MOVE_MIN_M, STEP_S, WindowConfig, make_windows
+from polycheck_model.inference import (
+    NEIGHBOUR_RADIUS_M,
+    ActorHistory,
+    HistoryError,
+    PredictionError,
+    Predictor,
+    constant_velocity_predictions,
+)
+from polycheck_model.network import Batch, ModelConfig, PredictorNetwork, batch_from_windows
 
 from polycheck.predictions import Predictions
-from polycheck.tracks import TrackTable
+from polycheck.tracks import AGENT_TYPES, TrackTable
 
 
 def _scene() -> TrackTable:
@@ -142,3 +156,215 @@ def test_constant_velocity_fallback() -> None:
         h[0].poses[-1, :2] + 40.0 * np.array([math.cos(0.3), math.sin(0.3)]),
         atol=1e-6,
     )
+
+
+# -- the neighbour search: the grid against the dense A x A reference --------------------------------------
+def _dense_build_batch(
+    grid_poses: np.ndarray, extents: np.ndarray, types: list[str], neighbours: int
+) -> tuple[Batch, np.ndarray]:
+    """``build_batch`` as it was with the dense A x A neighbour search (the reference: the grid search must
+    give identical tensors)."""
+    n_actors, h = grid_poses.shape[:2]
+    has_yaw = np.isfinite(grid_poses[:, -1, 2])
+    disp = np.nan_to_num(grid_poses[:, -1, :2] - grid_poses[:, max(0, h - 6), :2])
+    moved = np.hypot(disp[:, 0], disp[:, 1]) > MOVE_MIN_M
+    yaw0 = np.where(
+        has_yaw, np.nan_to_num(grid_poses[:, -1, 2]), np.where(moved, np.arctan2(disp[:, 1], disp[:, 0]), 0.0)
+    )
+    origin = np.stack([grid_poses[:, -1, 0], grid_poses[:, -1, 1], yaw0], axis=1)
+    cos0, sin0 = np.cos(yaw0), np.sin(yaw0)
+
+    def local(poses: np.ndarray, yaw_known: np.ndarray) -> np.ndarray:
+        dx = poses[..., 0] - origin[:, None, None, 0]
+        dy = poses[..., 1] - origin[:, None, None, 1]
+        c, s_ = cos0[:, None, None], sin0[:, None, None]
+        out = np.empty((*poses.shape[:-1], 4))
+        out[..., 0] = c * dx + s_ * dy
+        out[..., 1] = -s_ * dx + c * dy
+        ang = np.nan_to_num(poses[..., 2] - yaw0[:, None, None])
+        out[..., 2] = np.where(yaw_known, np.sin(ang), 0.0)
+        out[..., 3] = np.where(yaw_known, np.cos(ang), 1.0)
+        return out
+
+    history = np.nan_to_num(local(grid_poses[:, None], has_yaw[:, None, None])[:, 0])
+    k = neighbours
+    nb = np.zeros((n_actors, k, h, 4), dtype=np.float32)
+    nbm = np.zeros((n_actors, k, h), dtype=np.float32)
+    nbe = np.zeros((n_actors, k, 2), dtype=np.float32)
+    if k and n_actors > 1:
+        pos0 = grid_poses[:, -1, :2]
+        dist = np.hypot(pos0[:, None, 0] - pos0[None, :, 0], pos0[:, None, 1] - pos0[None, :, 1])
+        np.fill_diagonal(dist, np.inf)
+        order = np.argsort(dist, axis=1, kind="stable")[:, :k]
+        near = np.take_along_axis(dist, order, axis=1) <= NEIGHBOUR_RADIUS_M
+        rel = local(grid_poses[order], has_yaw[order][..., None])
+        seen = np.isfinite(rel[..., 0]) & near[..., None]
+        kk = order.shape[1]
+        nb[:, :kk] = np.where(seen[..., None], np.nan_to_num(rel), 0.0)
+        nbm[:, :kk] = seen
+        nbe[:, :kk] = np.where(near[..., None], extents[order], 0.0)
+    speed = np.hypot(*(history[:, -1, :2] - history[:, -3, :2]).T) / (2 * STEP_S)
+    type_index = np.array([AGENT_TYPES.index(t) for t in types], dtype=np.int64)
+    batch = Batch(
+        history=torch.from_numpy(history.astype(np.float32)),
+        neighbours=torch.from_numpy(nb),
+        neighbour_mask=torch.from_numpy(nbm),
+        neighbour_extent=torch.from_numpy(nbe),
+        extent=torch.from_numpy(np.asarray(extents, dtype=np.float32)),
+        agent_type=torch.from_numpy(type_index),
+        speed0=torch.from_numpy(speed.astype(np.float32)),
+    )
+    return batch, origin
+
+
+#: Positions the scenes draw from: a few spots (duplicates, hence ties), and offsets of exactly the radius
+#: and just inside/outside it (the boundary of ``dist <= radius``).
+_SPOTS = (
+    0.0,
+    3.0,
+    NEIGHBOUR_RADIUS_M,
+    NEIGHBOUR_RADIUS_M * (1 - 1e-15),
+    NEIGHBOUR_RADIUS_M * (1 + 1e-15),
+    79.9,
+)
+
+
+@st.composite
+def _scenes(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, list[str], int]:
+    """``(grid_poses (A, 11, 3), extents, types, K)``: clustered actors, exact duplicates, partial histories
+    (NaN rows), unknown yaws, A from 1, K often larger than A."""
+    n = draw(st.integers(1, 40))
+    k = draw(st.integers(0, 12))
+    centre = draw(st.sampled_from([0.0, -2.5e3, 1e6, 9.9e6]))
+    clusters = draw(st.integers(1, 4))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    centres = centre + rng.uniform(-120, 120, (clusters, 2))
+    spot = draw(st.lists(st.sampled_from(_SPOTS), min_size=2 * n, max_size=2 * n))
+    jitter = draw(st.sampled_from([0.0, 1e-9, 5.0, 60.0]))
+    pos0 = (
+        centres[rng.integers(0, clusters, n)]
+        + np.reshape(spot, (n, 2))
+        + jitter * rng.standard_normal((n, 2)) * (rng.random((n, 1)) < 0.5)
+    )
+    t = STEP_S * np.arange(-10, 1)
+    velocity = rng.normal(0, 8, (n, 2))
+    grid = np.empty((n, t.size, 3))
+    grid[..., :2] = pos0[:, None, :] + velocity[:, None, :] * t[None, :, None]
+    grid[..., 2] = rng.uniform(-4, 4, n)[:, None] + 0.1 * t
+    grid[rng.random(n) < 0.3, :, 2] = np.nan  # unknown yaw (pedestrians)
+    for a in np.flatnonzero(rng.random(n) < 0.3):  # partial histories: not seen before some step
+        grid[a, : rng.integers(1, t.size), :] = np.nan
+    extents = rng.uniform(0.5, 6, (n, 2))
+    types = [AGENT_TYPES[int(i)] for i in rng.integers(0, len(AGENT_TYPES), n)]
+    return grid, extents, types, k
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    scene=_scenes(),
+    chunk=st.sampled_from([1, 7, 64, inference.PAIR_CHUNK]),
+    block=st.sampled_from([1, 3, 2048]),
+)
+@example(scene=(np.zeros((1, 11, 3)), np.ones((1, 2)), ["vehicle"], 8), chunk=7, block=2048)
+@example(scene=(np.zeros((2, 11, 3)), np.ones((2, 2)), ["vehicle"] * 2, 8), chunk=1, block=1)
+@example(scene=(np.zeros((5, 11, 3)), np.ones((5, 2)), ["pedestrian"] * 5, 3), chunk=7, block=2)
+def test_grid_neighbours_give_the_dense_reference_tensors(
+    scene: tuple[np.ndarray, np.ndarray, list[str], int], chunk: int, block: int
+) -> None:
+    grid, extents, types, k = scene
+    expected, expected_origin = _dense_build_batch(grid, extents, types, k)
+    with (
+        mock.patch.object(inference, "PAIR_CHUNK", chunk),
+        mock.patch.object(inference, "TARGET_BLOCK", block),
+    ):
+        batch, origin = inference.build_batch(grid, extents, types, k)
+    for f in dataclasses.fields(Batch):
+        got, want = getattr(batch, f.name), getattr(expected, f.name)
+        if isinstance(want, torch.Tensor):
+            assert got.dtype == want.dtype and torch.equal(got, want), f.name
+        else:
+            assert got == want, f.name
+    np.testing.assert_array_equal(origin, expected_origin)
+
+
+def test_nearest_neighbours_on_far_apart_and_non_finite_positions() -> None:
+    # cells widen with the coordinates and the span, so any float positions work (and NaN/inf rows are out)
+    pos = np.array([[0.0, 0.0], [1e300, -1e300], [30.0, 0.0], [np.nan, 0.0], [np.inf, 1.0], [-1e-300, 0.0]])
+    order, near = inference.nearest_neighbours(pos, 3, NEIGHBOUR_RADIUS_M)
+    assert near.tolist() == [
+        [True, True, False],
+        [False, False, False],
+        [True, True, False],
+        [False, False, False],
+        [False, False, False],
+        [True, True, False],
+    ]
+    assert (
+        order[0, :2].tolist() == [5, 2]
+        and order[2, :2].tolist() == [0, 5]
+        and order[5, :2].tolist() == [0, 2]
+    )
+
+
+def test_build_batch_of_20000_actors_finishes() -> None:
+    """A hang or memory blow-up detector (the dense search needed 9 GB and 70 s here), not a timing test."""
+    rng = np.random.default_rng(5)
+    n = 20_000
+    pos0 = rng.uniform(0, 15 * np.sqrt(n), (n, 2))
+    grid = np.repeat(np.concatenate([pos0, rng.uniform(-3, 3, (n, 1))], axis=1)[:, None, :], 11, axis=1)
+    extents = np.tile([4.5, 1.9], (n, 1))
+    out: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            out["result"] = inference.build_batch(grid, extents, ["vehicle"] * n, 8)
+        except BaseException as exc:  # reported by the test thread
+            out["error"] = exc
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(timeout=60)
+    assert not worker.is_alive(), "build_batch of 20,000 actors did not finish within 60 s"
+    assert "error" not in out, out.get("error")
+    batch, _ = out["result"]
+    assert batch.neighbours.shape == (n, 8, 11, 4)
+    for a in rng.choice(n, 25, replace=False):  # spot checks against the brute-force distances
+        dist = np.hypot(*(pos0 - pos0[a]).T)
+        dist[a] = np.inf
+        expect = np.argsort(dist, kind="stable")[:8]
+        expect = expect[dist[expect] <= NEIGHBOUR_RADIUS_M]
+        np.testing.assert_array_equal(batch.neighbour_mask[a, :, -1].numpy(), np.arange(8) < expect.size)
+        np.testing.assert_allclose(
+            batch.neighbour_extent[a, : expect.size].numpy(), np.tile([4.5, 1.9], (expect.size, 1))
+        )
+
+
+def test_unusable_network_output_names_the_actor() -> None:
+    histories = _histories(_scene(), 1.5)
+    network = PredictorNetwork(ModelConfig(hidden=16))
+    with torch.no_grad():
+        for p in network.parameters():
+            p.fill_(1e30)  # every output overflows
+    predictor = Predictor(network)
+    with pytest.raises(
+        PredictionError, match=r"actors\[2\]: the model's output for this actor is not finite"
+    ):
+        predictor.predict(histories, targets=[2, 0])
+    mean = np.zeros((3, 2, 4, 3))
+    log_scale = np.zeros((3, 2, 4, 2))
+    logits = np.zeros((3, 2))
+    assert inference.output_problem(mean, log_scale, logits, polynomial=True) is None
+    log_scale[1, 1, 0] = [0.0, 20.0]  # b grows to exp(20) = 4.9e8 m > SCALE_MAX
+    row, reason = inference.output_problem(mean, log_scale, logits, polynomial=True) or (None, "")
+    assert row == 1 and "leaves [1e-30, 1e+06] m" in reason
+    log_scale[1, 1, 0] = [0.0, 10.0]
+    log_scale[2, 0, 2] = [0.0, 200.0]  # only the position rows count (as in the library)
+    assert inference.output_problem(mean, log_scale, logits, polynomial=True) is None
+    logits[0, 1] = np.nan
+    assert inference.output_problem(mean, log_scale, logits, polynomial=True) == (
+        0,
+        "the model's output for this actor is not finite",
+    )
+    scales = np.ones((3, 2, 5, 2))
+    scales[2, 0, 4, 1] = 0.0
+    assert inference.output_problem(mean, scales, np.zeros((3, 2)), polynomial=False)[0] == 2  # type: ignore[index]

@@ -29,7 +29,9 @@ PREDICTION_TIME = 1765533600.0
 
 def make_settings(**overrides: Any) -> Settings:
     """Settings for an in-process app: no plug-ins (another team's may be installed), plain logging."""
-    base: dict[str, Any] = {"plugins": "", "log_json": True, "log_level": "info"}
+    # a generous deadline: with warm-up off, a test's first check loads (or compiles) the kernels inside
+    # the request; the deadline itself is tested against a live server (test_server_deadline.py)
+    base: dict[str, Any] = {"plugins": "", "log_json": True, "log_level": "info", "request_timeout_s": 600}
     base.update(overrides)
     return Settings(**base)
 

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from polycheck_server.app import create_app
 from polycheck_server.errors import ApiError
+from polycheck_server.logs import RequestIdFilter
 from server_support import TestClient, make_settings, mixed_request, post_json, straight_poses, wait_ready
 
 from polycheck.trajectory import PolyTrajectory
@@ -345,3 +346,67 @@ def test_clean_loc_drops_union_tags() -> None:
         "mean",
     ]
     assert clean_loc(("body", "options", "waypoints")) == ["body", "options", "waypoints"]  # a real key stays
+
+
+def test_an_unexpected_error_is_a_500_with_the_request_id(caplog: pytest.LogCaptureFixture) -> None:
+    """The bounded-work issue saw ``request_id: "-"`` in 500 bodies and in the "unhandled error" line."""
+    app = create_app(make_settings(warmup=False))
+
+    async def boom() -> None:
+        raise RuntimeError("a bug")
+
+    app.add_api_route("/boom", boom, methods=["GET"])
+    seen: list[str] = []
+
+    class Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            if record.getMessage() == "unhandled error":
+                seen.append(str(getattr(record, "request_id", "?")))
+
+    handler = Collect()
+    handler.addFilter(RequestIdFilter())
+    logging.getLogger("polycheck_server").addHandler(handler)
+    try:
+        with TestClient(app) as client, caplog.at_level("ERROR", logger="polycheck_server"):
+            response = client.get("/boom", headers={"X-Request-ID": "req-123"})
+    finally:
+        logging.getLogger("polycheck_server").removeHandler(handler)
+    assert seen == ["req-123"]  # the log line carries the request id too
+    assert response.status_code == 500
+    assert response.json() == {
+        "error": "internal_error",
+        "message": "internal error (logged with this request id)",
+        "detail": [],
+        "request_id": "req-123",
+    }
+    assert response.headers["x-request-id"] == "req-123"
+    records = [r for r in caplog.records if r.getMessage() == "unhandled error"]
+    assert records and records[0].exc_info is not None
+
+
+def test_admission_knows_when_every_slot_is_stuck() -> None:
+    """``/readyz`` turns 503 (``slots_not_stuck``) while every slot has run one job past the deadline: a
+    job that ignores its deadline must not leave the service looking ready."""
+    import asyncio
+    import threading
+
+    from polycheck_server.admission import Admission
+
+    release = threading.Event()
+
+    async def scenario() -> list[bool]:
+        admission = Admission(max_inflight=1, max_queue=1)
+        seen = [admission.stuck(0.05)]  # idle
+        job = asyncio.ensure_future(admission.run(release.wait, 30.0))
+        await asyncio.sleep(0.01)
+        seen.append(admission.stuck(10.0))  # busy, but not for long
+        await asyncio.sleep(0.2)
+        seen.append(admission.stuck(0.05))  # busy past the deadline
+        release.set()
+        await job
+        await asyncio.sleep(0.01)
+        seen.append(admission.stuck(0.05))  # free again
+        admission.shutdown()
+        return seen
+
+    assert asyncio.run(scenario()) == [False, False, True, False]

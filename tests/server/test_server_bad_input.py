@@ -10,7 +10,7 @@ from typing import Any
 import msgpack
 import pytest
 from polycheck_server.app import create_app
-from server_support import TestClient, make_settings, mixed_request, post_json, wait_ready
+from server_support import PREDICTION_TIME, TestClient, make_settings, mixed_request, post_json, wait_ready
 
 Mutation = Callable[[dict[str, Any]], None]
 
@@ -72,6 +72,13 @@ CASES: list[tuple[str, Mutation, int, list[Any]]] = [
         422,
         ["body", *MODE_POLY, "log_scale"],
     ),
+    (
+        "times-all-after-the-horizon",  # nothing checked: not a "collides: false" (bounded-work issue)
+        _set(["options", "times"], [8.5, 9.0]),
+        422,
+        ["body", "options", "times"],
+    ),
+    ("plan-ends-before-t0", _set(["plan_start_time"], PREDICTION_TIME - 100.0), 422, ["body", "plans", 0]),
     ("probability-above-1", _set([*MODE_POLY, "probability"], 1.5), 422, ["body", *MODE_POLY, "probability"]),
     ("probability-below-0", _set([*MODE_WP, "probability"], -0.1), 422, ["body", *MODE_WP, "probability"]),
     ("probabilities-sum-above-1", _set([*MODE_WP, "probability"], 0.9), 422, ["body", "actors", 0, "modes"]),
@@ -292,7 +299,7 @@ def test_work_over_budget_is_413() -> None:
         assert response.status_code == 413, response.text
         payload = response.json()
         assert payload["error"] == "work_budget_exceeded" and "POLYCHECK_MAX_WORK" in payload["message"]
-        assert "8 plans × 6 actor modes and static obstacles × 80 steps" in payload["message"]
+        assert "8 plans × (5 actor modes + 1 static pieces) × 80 steps" in payload["message"]
 
 
 def test_fit_over_budget_is_413() -> None:
