@@ -3,7 +3,8 @@
 Bodies are read raw and validated with ``Model.model_validate_json`` (about twice as fast as FastAPI's
 ``request.json()`` + validation, FACTS.md) or, for msgpack, unpacked and validated with the same strict
 model. Malformed bodies (invalid JSON or msgpack, bytes that are not UTF-8, nesting deeper than the parser's
-limit, msgpack's too) give 400; schema violations give 422 with the JSON path of each problem.
+limit, msgpack's too, a key twice in one object: :mod:`polycheck_server.duplicates`) give 400; schema
+violations give 422 with the JSON path of each problem.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import pydantic_core
 from fastapi import Request
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, ValidationError
+
+from .duplicates import DuplicateKey, check_pairs, duplicate_json_key
 
 JSON: Final = "application/json"
 MSGPACK: Final = "application/msgpack"
@@ -173,6 +176,16 @@ def decode(
     """
     if not body:
         raise _error(400, "invalid_body", "the body is empty")
+    if media == JSON:
+        repeated = duplicate_json_key(body)
+        if repeated is not None:
+            key, offset = repeated
+            raise _error(
+                400,
+                "duplicate_key",
+                f"the key {key[:60]!r} appears twice in one object (the second at byte {offset}): "
+                "parsers keep the last, so the request would not mean what it says",
+            )
     try:
         if media == JSON and (precheck is None or len(body) <= precheck_bytes):
             return model.model_validate_json(body)
@@ -183,7 +196,12 @@ def decode(
                 raise _error(400, "invalid_body", f"invalid JSON: {exc}"[:300]) from exc
         else:
             try:
-                value = msgpack.unpackb(body, raw=False, strict_map_key=True, use_list=True)
+                value = msgpack.unpackb(
+                    body, raw=False, strict_map_key=True, use_list=True, object_pairs_hook=check_pairs
+                )
+            except DuplicateKey as exc:
+                message = f"the key {str(exc.key)[:60]!r} appears twice in one map"
+                raise _error(400, "duplicate_key", message) from exc
             except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError, TypeError) as exc:
                 raise _error(
                     400, "invalid_body", f"invalid msgpack: {type(exc).__name__}: {exc}"[:300]
