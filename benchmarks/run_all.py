@@ -10,8 +10,8 @@ Each step runs the script that owns its table (its exact command is printed and 
 ``--out`` (default ``out/benchmarks``), then the page is written from the files there: ``--page`` (default
 ``OUT/README.md``). ``--page-only`` rebuilds the page from the files already in ``--out``. ``--only`` picks
 steps. Full-run durations measured on the 2-core VM: kernel 6 min, certificate 28 min (3,000 cases per
-family), cycle 1 min, safety 8 min, service 4 min, model inference 1 min, fit study 5 min, experiments
-33 min.
+family), cycle 1 min, safety 8 min, service 4 min, hostile corpus 2 min, model inference 1 min, fit study
+5 min, experiments 33 min.
 """
 
 from __future__ import annotations
@@ -93,6 +93,16 @@ STEPS = (
         ),
         "server.md",
         "Loopback, S1 payload, 1 and 8 clients, JSON and msgpack, a soak.",
+    ),
+    Step(
+        "hostile",
+        "Bounded work: the hostile-but-valid corpus against a one-core server",
+        ("python benchmarks/bench_hostile.py --out {out}",),
+        ("python benchmarks/bench_hostile.py --quick --out {out}",),
+        "hostile.md",
+        "Every request that used to stall the service (huge polygons, tiny scales, long fits, heavy shapes, "
+        "over-budget bodies, slow bodies), its answer and time; a valid check's latency while they run; "
+        "how soon a disconnect frees its slot.",
     ),
     Step(
         "model",

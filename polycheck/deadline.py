@@ -11,7 +11,8 @@ partial results. ::
 
 The flag is set by a timer thread when the time is up, or by :meth:`Deadline.cancel` from any thread (the
 service cancels when the client disconnects). How far past the deadline the work runs is the time of one
-plan group (or one python-fcl pair), typically well under a millisecond.
+plan group (16 plans against every actor mode) or one python-fcl pair: milliseconds for ordinary scenes,
+more for many actors with the probability.
 """
 
 from __future__ import annotations

@@ -11,7 +11,8 @@ Terms of ``POST /v1/check`` (each against its setting):
   (default 1,000,000: about 2.6 s of python-fcl work on one core; 16 parts of 256 vertices against 2,000
   plans, 21.7 s before this term, is 8.2 million).
 - ``static_vertices`` = Σ vertices of the static polygons (their convex decomposition is O(n log n) but
-  not free: about 0.1 ms per vertex). ``POLYCHECK_MAX_STATIC_VERTICES`` (default 20,000).
+  not free, and not interruptible: 0.7-1.1 s for a 10,000-vertex star on one core).
+  ``POLYCHECK_MAX_STATIC_VERTICES`` (default 10,000).
 - ``fit_work`` = waypoints × candidate degrees of fitted modes (``options.fit_degree``; ``/v1/fit``).
   ``POLYCHECK_MAX_FIT_WORK``.
 

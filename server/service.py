@@ -199,7 +199,7 @@ def warm_up(threads: int) -> None:
     """Compile (or load from numba's cache) every kernel a request can reach, on a tiny scene.
 
     Continuous with clearance, polynomial and waypoint actors, both plan kinds, a static polygon, then
-    the discrete, probability and confidence paths.
+    the discrete, probability and confidence paths, and the JSON duplicate-key scanner.
     """
     import shapely
 
@@ -247,3 +247,10 @@ def warm_up(threads: int) -> None:
         started = time.perf_counter()
         polycheck_check(pred, plans, static=static, threads=threads, **kwargs)  # type: ignore[arg-type]
         log.info("warm-up", extra={"variant": name, "ms": round(1e3 * (time.perf_counter() - started), 1)})
+    from .duplicates import duplicate_json_key
+
+    started = time.perf_counter()
+    duplicate_json_key(b'{"a": 1, "b": {"c": [1, "x\\u0041"]}}')  # the JSON duplicate-key scanner
+    log.info(
+        "warm-up", extra={"variant": "json-scanner", "ms": round(1e3 * (time.perf_counter() - started), 1)}
+    )

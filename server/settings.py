@@ -19,10 +19,11 @@ spawned worker processes (``--workers N``) read exactly what the parent was give
   ceil(horizon / 0.1 s); beyond: 413 (the cost model: :mod:`polycheck_server.cost`).
 - ``POLYCHECK_MAX_SHAPE_WORK`` (1,000,000): plans × mode-vertices of actors whose shape has a part over
   16 vertices (the python-fcl path); beyond: 413.
-- ``POLYCHECK_MAX_STATIC_VERTICES`` (20,000): vertices of all static polygons; beyond: 413.
+- ``POLYCHECK_MAX_STATIC_VERTICES`` (10,000): vertices of all static polygons (their convex decomposition
+  takes about 1 s for 10,000 on one core); beyond: 413.
 - ``POLYCHECK_MAX_FIT_WORK`` (2,000,000): budget of waypoints × candidate degrees for ``/v1/fit`` and
   ``options.fit_degree``; beyond: 413.
-- ``POLYCHECK_REQUEST_TIMEOUT_S`` (2): seconds a POST request may take from its arrival (reading the
+- ``POLYCHECK_REQUEST_TIMEOUT_S`` (1.5): seconds a POST request may take from its arrival (reading the
   body, waiting for a slot, the work); a client may ask for less with the ``X-Request-Timeout`` header
   (seconds). Past it the work stops (the kernels check between plan groups) and the answer is 503
   ``deadline_exceeded``; a body still unread then gets 408. A client that disconnects cancels its work the
@@ -70,8 +71,8 @@ class Settings(BaseSettings):
     max_work: int = Field(default=50_000_000, ge=1)
     max_fit_work: int = Field(default=2_000_000, ge=1)
     max_shape_work: int = Field(default=1_000_000, ge=1)
-    max_static_vertices: int = Field(default=20_000, ge=3)
-    request_timeout_s: float = Field(default=2.0, gt=0, le=3600)
+    max_static_vertices: int = Field(default=10_000, ge=3)
+    request_timeout_s: float = Field(default=1.5, gt=0, le=3600)
     log_level: Literal["debug", "info", "warning", "error"] = "info"
     log_json: bool = True
     plugins: str = "*"
