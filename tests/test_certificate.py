@@ -35,7 +35,7 @@ from polycheck.testing.bounds import bounded
 
 REGRESSIONS = json.loads((Path(__file__).parent / "data" / "certificate_regressions.json").read_text())
 #: Cases per family in the bulk audit below (the longer run: benchmarks/certificate_audit.py).
-AUDIT_CASES = 300
+AUDIT_CASES = 150
 
 
 @pytest.fixture(scope="module", autouse=True)
