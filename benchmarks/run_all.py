@@ -115,7 +115,7 @@ STEPS = (
     Step(
         "fit",
         "The label-fitting study (paper Fig. 1)",
-        ("polycheck fit-study --data ../shared/data --out {out}/fit_study",),
+        ("polycheck fit-study --data ../shared/data/ngsim ../shared/data/sind --out {out}/fit_study",),
         ("polycheck fit-study --max-tracks 300 --no-plots --out {out}/fit_study",),
         "fit_study/fit_study.md",
         "How well polynomials of degree 2-4 fit recorded boxes.",
