@@ -16,6 +16,7 @@ import numpy as np
 from polycheck import basis
 from polycheck._typing import ArrayLike, NDArrayFloat, NDArrayInt
 from polycheck._validation import as_float_array, as_positive_float, first_true_index, format_index
+from polycheck.deadline import Deadline
 from polycheck.trajectory import CORNER_SIGNS, PolyTrajectory
 
 
@@ -190,6 +191,7 @@ def _refine_headings(
     cos_t: NDArrayFloat,
     w: NDArrayFloat,
     max_iterations: int,
+    deadline: Deadline | None = None,
 ) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayFloat]:
     """Refine the starts ``params (P, 2D)``, all at once, to lower ``sum_t w_t sin^2(delta theta_t / 2)``.
 
@@ -236,6 +238,8 @@ def _refine_headings(
     for _ in range(max_iterations):
         if active.size == 0:
             break
+        if deadline is not None:
+            deadline.check("the fit")
         n_active = active.size
         p, st, ct, fl = params[active], sin_t[active], cos_t[active], floor[active]
         s, c = (v[:, 0] for v in _values(p[:, None, :], q_t))
@@ -414,6 +418,7 @@ def _fit_headings(
     batch_shape: tuple[int, ...],
     refine: bool,
     max_iterations: int,
+    deadline: Deadline | None = None,
 ) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayFloat, NDArrayFloat, NDArrayFloat]:
     """The heading part of :func:`fit` for ``yaw (B, K)`` (NaN: unknown) at normalised times ``tau (K,)``.
 
@@ -495,6 +500,7 @@ def _fit_headings(
                     np.repeat(cos_t, 3, axis=0)[usable],
                     wk,
                     max_iterations,
+                    deadline,
                 )
                 best = np.arange(n_chunk) * 3 + np.argmin(costs.reshape(n_chunk, 3), axis=1)  # ties: first
                 params = starts[best]
@@ -527,6 +533,7 @@ def fit(
     refine: bool = ...,
     max_iterations: int = ...,
     return_info: Literal[False] = ...,
+    deadline: Deadline | None = ...,
 ) -> PolyTrajectory: ...
 
 
@@ -544,6 +551,7 @@ def fit(
     refine: bool = ...,
     max_iterations: int = ...,
     return_info: Literal[True],
+    deadline: Deadline | None = ...,
 ) -> tuple[PolyTrajectory, FitInfo]: ...
 
 
@@ -560,6 +568,7 @@ def fit(
     refine: bool = True,
     max_iterations: int = 100,
     return_info: bool = False,
+    deadline: Deadline | None = None,
 ) -> PolyTrajectory | tuple[PolyTrajectory, FitInfo]:
     r"""Fit polynomial trajectories to recorded box poses by the paper's corner objective.
 
@@ -624,6 +633,8 @@ def fit(
         refine: run the refinement (False keeps the linear start).
         max_iterations: cap on refinement iterations per trajectory (each tries 12 to 22 steps).
         return_info: also return a :class:`FitInfo`.
+        deadline: optional :class:`polycheck.deadline.Deadline`, checked every refinement iteration
+            (raises :class:`~polycheck.errors.DeadlineExceeded` / ``Cancelled``).
 
     Returns:
         A ``PolyTrajectory`` with batch shape ``(...)`` (and its ``FitInfo`` if asked).
@@ -685,7 +696,7 @@ def fit(
     mean = np.zeros((batch, 4, degree + 1))
     mean[:, :2] = centroid
     linear_mean = mean.copy()
-    headings = _fit_headings(t / T, flat[:, :, 2], w, degree, batch_shape, refine, max_iterations)
+    headings = _fit_headings(t / T, flat[:, :, 2], w, degree, batch_shape, refine, max_iterations, deadline)
     mean[:, 2:], linear_mean[:, 2:], heading_linear, heading_refined, iterations = headings
 
     log_scale = None

@@ -132,11 +132,18 @@ def grow_shape(shape: Shape, metres: float) -> Shape:
 
 # -- predictions -------------------------------------------------------------------------------------------
 def fit_mode(
-    mode: schema.WaypointMode, degree: int, horizon: float, extent: np.ndarray, loc: Loc, crop: bool = False
+    mode: schema.WaypointMode,
+    degree: int,
+    horizon: float,
+    extent: np.ndarray,
+    loc: Loc,
+    crop: bool = False,
+    deadline: Deadline | None = None,
 ) -> tuple[PolyTrajectory, float]:
     """Fit one waypoint mode: ``(PolyTrajectory, max corner error in m)`` over ``[0, horizon]`` s.
 
-    With ``crop``, waypoints after the horizon are left out (else they are an error).
+    With ``crop``, waypoints after the horizon are left out (else they are an error); ``deadline`` is
+    checked every refinement iteration.
     """
     times = np.asarray(mode.time_values(), dtype=np.float64)
     poses = np.asarray(mode.poses, dtype=np.float64)
@@ -168,6 +175,7 @@ def fit_mode(
             scales=scales,
             horizon=horizon,
             scale_degree=min(1, len(times) - 1),
+            deadline=deadline,
         )
     except (ValueError, TypeError) as exc:
         raise InputError(loc, str(exc)) from exc
@@ -214,7 +222,7 @@ def predictions(
                         f"horizon {request.horizon!r} s; a fitted polynomial would extrapolate",
                     )
                 traj, error = fit_mode(
-                    mode, degree, request.horizon, extent_of(shape), (*loc, "modes", m), crop=True
+                    mode, degree, request.horizon, extent_of(shape), (*loc, "modes", m), True, deadline
                 )
                 lib_modes.append(PolyMode(traj.mean, mode.probability, traj.log_scale))
                 warnings.append(
@@ -527,7 +535,7 @@ def fit_response(
             for degree in degrees:
                 if deadline is not None:
                     deadline.check("fitting the waypoint modes")
-                traj, error = fit_mode(mode, degree, horizon, extent, loc)
+                traj, error = fit_mode(mode, degree, horizon, extent, loc, deadline=deadline)
                 if best is None or error < best[0]:
                     best = (error, degree, traj)
                 if request.degree is None and error <= request.max_error:

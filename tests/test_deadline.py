@@ -99,3 +99,17 @@ def test_deadline_arguments_are_checked() -> None:
         assert deadline.stopped and deadline.remaining() == 0.0
         with pytest.raises(DeadlineExceeded):
             deadline.check()
+
+
+def test_a_deadline_stops_a_long_fit() -> None:
+    """One 4,000-waypoint mode at degree 8 (the service's /v1/fit ran past its deadline inside one fit)."""
+    times = np.linspace(0.0, 8.0, 4000)
+    rng = np.random.default_rng(3)
+    poses = np.stack([10.0 * times, np.sin(times), 0.3 * np.sin(2.0 * times) + rng.normal(0, 0.05, 4000)], -1)
+    full = timed(lambda: polycheck.fit(times, poses, 8))
+    with Deadline(full / 20) as deadline:
+        with pytest.raises(DeadlineExceeded, match="the fit"):
+            bounded(lambda: polycheck.fit(times, poses, 8, deadline=deadline), 300.0)
+    with Deadline(3600.0) as generous:
+        same = polycheck.fit(times, poses, 8, deadline=generous)
+    np.testing.assert_array_equal(same.mean, polycheck.fit(times, poses, 8).mean)
