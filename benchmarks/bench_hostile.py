@@ -1055,8 +1055,9 @@ def markdown(result: dict[str, Any]) -> str:
             met += f" (+{row['median_s'] - ANSWER_BOUND_S:.3f} s)"
         if row["bad_5xx"]:
             met += " (**5xx**)"
+        case = row["case"].replace("|", "\\|")  # a pipe inside a cell would split it
         lines.append(
-            f"| {row['case']} | `{row['route']}` | {fmt_size(row['body_bytes'])} | {row['status']} "
+            f"| {case} | `{row['route']}` | {fmt_size(row['body_bytes'])} | {row['status']} "
             f"| {row['error'] or '-'} | {row['median_s']:.3f} | {row['max_s']:.3f} | {met} |"
         )
     lat = result["latency"]
