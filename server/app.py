@@ -23,8 +23,10 @@ Plug-in contract (``/v1/predict`` and any other extra route)
 - Shared machinery a plug-in may use: ``app.state.settings``, ``app.state.metrics``
   (:class:`~polycheck_server.metrics.Metrics`), ``app.state.admission``
   (:class:`~polycheck_server.admission.Admission`: run CPU work with ``await admission.run(fn, ...)``, it
-  is bounded, counted and refused with 503 when full), :mod:`polycheck_server.codec` (raw body,
-  Content-Type, Accept) and :class:`~polycheck_server.errors.ApiError` (rendered as an ErrorResponse).
+  is bounded, counted and refused with 503 when full; or, for a raw-body POST route, with
+  :func:`polycheck_server.routes.run_job`, which adds the request deadline and the disconnect handling),
+  :mod:`polycheck_server.codec` (raw body, Content-Type, Accept) and
+  :class:`~polycheck_server.errors.ApiError` (rendered as an ErrorResponse).
   Auth, request ids, logging and request metrics apply to plug-in routes automatically.
 - A plug-in that fails to load stops the start-up with an error naming it (disable it with
   ``POLYCHECK_PLUGINS``); it never half-loads silently.
