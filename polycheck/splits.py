@@ -4,11 +4,19 @@ Tracks of one scene share their clock and their traffic (the same cars, seen by 
 several CommonRoad files), so a split that put some of a scene's tracks in training and others in test
 would leak. The rule here:
 
-- **Split by scene, within each location.** For every location (the part of ``scene_id`` before ``/``)
-  the sorted scene ids are shuffled by a numpy ``Generator`` seeded with ``[seed, crc32(location)]`` (so
-  adding a location leaves the others' splits alone) and cut into train / val / test with counts
-  proportional to ``fractions`` (largest remainders; every split with a non-zero fraction gets at least one
-  scene when there are enough). Fractions are fractions of *scenes*, not of tracks or rows.
+- **Shifted copies stay together.** CommonRoad cuts one NGSIM recording into many overlapping scenarios,
+  each with its own map origin and clock (``USA_US101-20_1`` and ``USA_US101-25_1`` share 27 moving
+  vehicles under the offset (8.497, -11.823) m). :func:`shifted_copies` finds such pairs (the same track id
+  and box, at least :data:`COPY_MIN_SAMPLES` consecutive samples whose positions differ by one constant
+  offset within :data:`COPY_TOLERANCE_M` while the vehicle travels at least :data:`COPY_MIN_TRAVEL_M`, the
+  same offset for at least :data:`COPY_MIN_TRACKS` tracks) and their connected groups are the units of the
+  split: a group's scenes all land in one split.
+- **Split by group, within each location.** For every location (the part of ``scene_id`` before ``/``)
+  the sorted groups (named by their first scene id) are shuffled by a numpy ``Generator`` seeded with
+  ``[seed, crc32(location)]`` (so adding a location leaves the others' splits alone) and cut into
+  train / val / test with counts proportional to ``fractions`` (largest remainders; every split with a
+  non-zero fraction gets at least one group when there are enough). Fractions are fractions of *groups*,
+  not of scenes, tracks or rows.
 - **Locations with fewer scenes than splits** (the SinD pedestrian recordings: one recording per city,
   kept as one location each) cannot be split by scene without emptying a split. Each scene of such a
   location is split by **time blocks** instead: its tracks are ordered by their first sample time and cut
@@ -37,12 +45,30 @@ import numpy as np
 
 from polycheck.tracks import TrackTable
 
-__all__ = ["SPLIT_NAMES", "Splits", "make_splits", "read_splits", "split_scenes", "write_splits"]
+__all__ = [
+    "SPLIT_NAMES",
+    "Splits",
+    "make_splits",
+    "read_splits",
+    "scene_groups",
+    "shifted_copies",
+    "split_scenes",
+    "write_splits",
+]
 
 SPLIT_NAMES: Final = ("train", "val", "test")
 """The split names, in the order of ``fractions`` (and, for time blocks, in time order)."""
 
 _FORMAT: Final = "polycheck-splits/1"
+
+COPY_MIN_SAMPLES: Final = 10
+"""Shortest stretch of samples (of one track id) that can reveal a shifted copy."""
+COPY_MIN_TRAVEL_M: Final = 5.0
+"""A stretch counts only when the vehicle moves at least this far in it (m): standing cars match anything."""
+COPY_TOLERANCE_M: Final = 1e-3
+"""Peak-to-peak spread of the position offset over a stretch for it to be one constant offset (m)."""
+COPY_MIN_TRACKS: Final = 2
+"""Tracks that must show the same offset (to 1 cm) before two scenes are called copies."""
 
 
 def _check_fractions(fractions: Sequence[float]) -> tuple[float, float, float]:
@@ -164,6 +190,100 @@ class Splits:
         }
 
 
+def _copy_offsets(a: np.ndarray, b: np.ndarray) -> list[tuple[float, float]]:
+    """Offsets ``a - b`` (m, rounded to 1 cm) of every stretch where ``b`` is ``a`` shifted (any time lag)."""
+    na, nb = a.shape[0], b.shape[0]
+    if na < COPY_MIN_SAMPLES or nb < COPY_MIN_SAMPLES:
+        return []
+    # Candidate lags first: a copy's steps equal the original's, and a stretch that travels
+    # COPY_MIN_TRAVEL_M has steps of at least 1 cm, so matching b's moving steps against a's
+    # leaves a handful of lags to verify instead of every lag.
+    da, db = np.diff(a, axis=0), np.diff(b, axis=0)
+    moving = np.flatnonzero(np.abs(db).max(axis=1) > 0.01)
+    if moving.size == 0:
+        return []
+    close = (np.abs(da[:, None, :] - db[None, moving, :]).max(axis=2) < 2 * COPY_TOLERANCE_M).nonzero()
+    lags = np.unique(close[0] - moving[close[1]])
+    out: list[tuple[float, float]] = []
+    for lag in lags.tolist():
+        i0 = max(0, lag)
+        j0 = i0 - lag
+        n = min(na - i0, nb - j0)
+        if n < COPY_MIN_SAMPLES:
+            continue
+        d = a[i0 : i0 + n] - b[j0 : j0 + n]
+        dev = np.abs(d - d[0]).max(axis=1) < COPY_TOLERANCE_M / 2
+        # the longest run of samples on b's first offset: copies may diverge where a file clips a track
+        runs = np.flatnonzero(np.diff(np.concatenate([[0], dev.astype(np.int8), [0]])))
+        for start, stop in zip(runs[::2].tolist(), runs[1::2].tolist(), strict=True):
+            if stop - start < COPY_MIN_SAMPLES:
+                continue
+            if math.hypot(*(a[i0 + stop - 1] - a[i0 + start])) < COPY_MIN_TRAVEL_M:
+                continue
+            seg = d[start:stop]
+            if float(np.ptp(seg, axis=0).max()) < COPY_TOLERANCE_M:
+                out.append((round(float(seg[0, 0]), 2), round(float(seg[0, 1]), 2)))
+    return out
+
+
+def shifted_copies(table: TrackTable) -> list[tuple[str, str, tuple[float, float], int]]:
+    """Pairs of scenes of one location that replay the same traffic under a constant map offset.
+
+    Two scenes are copies when at least :data:`COPY_MIN_TRACKS` tracks with the same id and box (length,
+    width within 1 mm) contain a stretch of :data:`COPY_MIN_SAMPLES` samples, moving at least
+    :data:`COPY_MIN_TRAVEL_M`, whose positions differ from the other scene's by the same constant offset
+    (to 1 cm; any time lag: each scenario restarts its clock). Tracks without a yaw are compared the same way.
+
+    Returns:
+        ``(scene_a, scene_b, (dx, dy), tracks)`` with ``scene_a < scene_b``: the offset ``a - b`` in metres
+        and how many tracks show it, sorted.
+    """
+    by_scene: dict[str, dict[str, tuple[float, float, np.ndarray]]] = {}
+    for track in table.iter_tracks():
+        by_scene.setdefault(track.scene_id, {})[track.track_id] = (
+            float(track.length),
+            float(track.width),
+            np.asarray(track.poses, dtype=np.float64)[:, :2],
+        )
+    by_location: dict[str, list[str]] = {}
+    for scene in sorted(by_scene):
+        by_location.setdefault(_location(scene), []).append(scene)
+    pairs: list[tuple[str, str, tuple[float, float], int]] = []
+    for members in by_location.values():
+        for i, a in enumerate(members):
+            for b in members[i + 1 :]:
+                votes: dict[tuple[float, float], set[str]] = {}
+                for tid in sorted(set(by_scene[a]) & set(by_scene[b])):
+                    la, wa, pa = by_scene[a][tid]
+                    lb, wb, pb = by_scene[b][tid]
+                    if abs(la - lb) > 1e-3 or abs(wa - wb) > 1e-3:
+                        continue
+                    for offset in _copy_offsets(pa, pb):
+                        votes.setdefault(offset, set()).add(tid)
+                if votes:
+                    offset, tracks = max(votes.items(), key=lambda kv: (len(kv[1]), kv[0]))
+                    if len(tracks) >= COPY_MIN_TRACKS:
+                        pairs.append((a, b, offset, len(tracks)))
+    return pairs
+
+
+def scene_groups(table: TrackTable) -> dict[str, str]:
+    """``{scene_id: group}``: connected groups of :func:`shifted_copies`, named by their first scene id."""
+    parent = {scene: scene for scene in table.scene_ids}
+
+    def find(x: str) -> str:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for a, b, _, _ in shifted_copies(table):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    return {scene: find(scene) for scene in sorted(parent)}
+
+
 def _first_times(table: TrackTable) -> dict[str, list[float]]:
     result: dict[str, list[float]] = {}
     for track in table.iter_tracks():
@@ -180,8 +300,8 @@ def make_splits(table: TrackTable, fractions: Sequence[float] = (0.7, 0.15, 0.15
         seed: seed of the shuffle (an integer >= 0).
 
     Returns:
-        Whole-scene assignments for locations with at least as many scenes as non-zero fractions; time cuts
-        for the scenes of the other locations.
+        Whole-scene assignments (by groups of shifted copies, :func:`scene_groups`) for locations with at
+        least as many groups as non-zero fractions; time cuts for the scenes of the other locations.
 
     Raises:
         ValueError: bad fractions or seed.
@@ -189,24 +309,26 @@ def make_splits(table: TrackTable, fractions: Sequence[float] = (0.7, 0.15, 0.15
     fracs = _check_fractions(fractions)
     seed_value = _check_seed(seed)
     n_splits = sum(1 for f in fracs if f > 0.0)
-    by_location: dict[str, list[str]] = {}
-    for scene in table.scene_ids:
-        by_location.setdefault(_location(scene), []).append(scene)
+    groups = scene_groups(table)
+    by_location: dict[str, dict[str, list[str]]] = {}
+    for scene, group in groups.items():
+        by_location.setdefault(_location(scene), {}).setdefault(group, []).append(scene)
     scenes: dict[str, str] = {}
     time_cuts: dict[str, tuple[float, float]] = {}
     first_times = _first_times(table)
-    for location, members in sorted(by_location.items()):
-        members = sorted(members)
-        if len(members) >= n_splits:
+    for location, location_groups in sorted(by_location.items()):
+        names = sorted(location_groups)
+        if len(names) >= n_splits:
             rng = np.random.default_rng([seed_value, zlib.crc32(location.encode("utf-8"))])
-            order = rng.permutation(len(members))
-            counts = _allocate(len(members), fracs)
+            order = rng.permutation(len(names))
+            counts = _allocate(len(names), fracs)
             bounds = np.cumsum([0, *counts])
             for k, name in enumerate(SPLIT_NAMES):
                 for i in order[bounds[k] : bounds[k + 1]]:
-                    scenes[members[int(i)]] = name
+                    for scene in location_groups[names[int(i)]]:
+                        scenes[scene] = name
             continue
-        for scene in members:
+        for scene in sorted(s for members in location_groups.values() for s in members):
             starts = sorted(first_times[scene])
             counts = _allocate(len(starts), fracs)
             first = counts[0]

@@ -656,6 +656,8 @@ class TrackTable:
 
     def iter_tracks(self) -> Iterator[Track]:
         """Yield the tracks one by one, in canonical order."""
+        if len(self) == 0:
+            return
         starts = self._block_starts()
         ends = np.append(starts[1:], len(self))
         for a, b in zip(starts.tolist(), ends.tolist(), strict=True):

@@ -17,6 +17,8 @@ from polycheck.splits import (
     _allocate,
     make_splits,
     read_splits,
+    scene_groups,
+    shifted_copies,
     split_scenes,
     write_splits,
 )
@@ -31,18 +33,82 @@ def ngsim(SAMPLE_DIR: Path) -> TrackTable:
 def test_split_scenes_by_location(ngsim: TrackTable) -> None:
     splits = split_scenes(ngsim)
     assert set(splits) == set(ngsim.scene_ids)
-    per_location = Counter((scene.partition("/")[0], name) for scene, name in splits.items())
+    groups = scene_groups(ngsim)
+    per_location = Counter(
+        (group.partition("/")[0], splits[group]) for group in set(groups.values())
+    )  # fractions are of groups of shifted copies
     assert per_location == {
-        ("Lankershim", "train"): 20,
+        ("Lankershim", "train"): 17,
         ("Lankershim", "val"): 4,
-        ("Lankershim", "test"): 4,
-        ("US101", "train"): 20,
-        ("US101", "val"): 4,
-        ("US101", "test"): 4,
-        ("Peachtree", "train"): 6,
+        ("Lankershim", "test"): 3,
+        ("US101", "train"): 11,
+        ("US101", "val"): 3,
+        ("US101", "test"): 2,
+        ("Peachtree", "train"): 5,
         ("Peachtree", "val"): 1,
         ("Peachtree", "test"): 1,
     }
+    assert all(splits[scene] == splits[group] for scene, group in groups.items())
+
+
+def test_shifted_copies_of_the_sample(ngsim: TrackTable) -> None:
+    """The copies the predictor's first splits leaked across (train/test) are found, with their offsets."""
+    pairs = {(a, b): (offset, n) for a, b, offset, n in shifted_copies(ngsim)}
+    offset, n = pairs[("US101/USA_US101-20_1", "US101/USA_US101-25_1")]
+    assert offset == (8.5, -11.82) and n >= 20
+    for a, b in [
+        ("US101/USA_US101-28_1", "US101/USA_US101-9_1"),
+        ("US101/USA_US101-18_1", "US101/USA_US101-27_1"),
+        ("Peachtree/USA_Peach-4_1", "Peachtree/USA_Peach-4_2"),
+    ]:
+        assert (a, b) in pairs
+    groups = scene_groups(ngsim)
+    assert groups["US101/USA_US101-25_1"] == groups["US101/USA_US101-20_1"]
+    splits = split_scenes(ngsim)
+    for a, b, _, _ in shifted_copies(ngsim):
+        assert splits[a] == splits[b]
+
+
+def _drive(
+    scene: str, tid: str, t0: float, start: tuple[float, float], n: int = 60, accel: float = 0.0
+) -> Track:
+    t = t0 + 0.1 * np.arange(n)
+    x = start[0] + 12.0 * 0.1 * np.arange(n) + 0.3 * np.sin(np.arange(n) / 7.0) + accel * np.arange(n) ** 1.5
+    y = start[1] + 0.2 * np.cos(np.arange(n) / 5.0)
+    return Track(scene, tid, "vehicle", t, np.column_stack([x, y, np.zeros(n)]), 4.5, 1.8)
+
+
+def test_shifted_copy_rule_synthetic() -> None:
+    # scene b replays a's cars 2.0 s later on its own clock and 3 m / -40 m away; scene c has the same ids
+    # and boxes but other motion; scene d has the same cars standing (no travel): not evidence.
+    a = [_drive("L/a", "7", 0.0, (0.0, 0.0)), _drive("L/a", "8", 0.0, (5.0, 3.5))]
+    b = [
+        Track(
+            "L/b",
+            tr.track_id,
+            "vehicle",
+            tr.t[20:] - 2.0,
+            tr.poses[20:] + np.array([3.0, -40.0, 0.0]),
+            4.5,
+            1.8,
+        )
+        for tr in a
+    ]
+    c = [_drive("L/c", "7", 0.0, (0.0, 0.0), 40, 5e-3), _drive("L/c", "8", 0.0, (0.0, 0.0), 40, 5e-3)]
+    stand = np.zeros((30, 3))
+    d = [Track("L/d", tid, "vehicle", 0.1 * np.arange(30), stand.copy(), 4.5, 1.8) for tid in ("7", "8")]
+    e = [
+        Track("L/e", tid, "vehicle", 0.1 * np.arange(30), stand + np.array([9.0, 9.0, 0.0]), 4.5, 1.8)
+        for tid in ("7", "8")
+    ]
+    table = TrackTable.from_tracks([*a, *b, *c, *d, *e])
+    pairs = shifted_copies(table)
+    assert [(p[0], p[1], p[2], p[3]) for p in pairs] == [("L/a", "L/b", (-3.0, 40.0), 2)]
+    groups = scene_groups(table)
+    assert groups == {"L/a": "L/a", "L/b": "L/a", "L/c": "L/c", "L/d": "L/d", "L/e": "L/e"}
+    # one matching car is not enough
+    one = TrackTable.from_tracks([a[0], b[0], *c])
+    assert shifted_copies(one) == []
 
 
 def test_split_is_deterministic_and_seeded(ngsim: TrackTable) -> None:
