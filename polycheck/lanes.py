@@ -616,6 +616,8 @@ def read_lanelets(path: str | Path) -> list[Lanelet]:
             for _, elem in ET.iterparse(handle, events=("end",)):
                 if elem.tag != "lanelet":
                     continue
+                if elem.get("id") is None and elem.get("ref") is not None:
+                    continue  # a reference (a planning problem's goal <lanelet ref=.../>), not a lanelet
                 raw_id = elem.get("id")
                 where = f"lanelet[id={raw_id}]"
                 try:

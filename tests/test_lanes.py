@@ -148,3 +148,21 @@ def test_bad_lanelet_files_name_the_element(tmp_path: Path) -> None:
         read_lanelets(tmp_path / "missing.xml")
     with pytest.raises(ValueError, match="id 5 appears more than once"):
         LaneMap([lanelet, lanelet])
+
+
+def test_goal_lanelet_references_are_not_lanelets(tmp_path: Path) -> None:
+    """NGSIM's Lankershim files name goal lanelets as ``<lanelet ref=.../>`` inside planning problems."""
+    text = (
+        '<commonRoad><lanelet id="5"><leftBound><point><x>0</x><y>1</y></point>'
+        "<point><x>9</x><y>1</y></point></leftBound><rightBound><point><x>0</x><y>-1</y></point>"
+        "<point><x>9</x><y>-1</y></point></rightBound></lanelet>"
+        '<planningProblem id="9"><goalState><position><lanelet ref="5"/></position></goalState>'
+        "</planningProblem></commonRoad>"
+    )
+    path = tmp_path / "goal.xml"
+    path.write_text(text)
+    assert [ll.id for ll in read_lanelets(path)] == [5]
+    missing_id = tmp_path / "no_id.xml"
+    missing_id.write_text(text.replace('lanelet id="5"', "lanelet"))
+    with pytest.raises(DataError, match=r"lanelet\[id=None\]"):
+        read_lanelets(missing_id)
