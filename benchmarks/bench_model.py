@@ -4,11 +4,13 @@ Two timings per thread count:
 
 - ``forward``: the network alone (encoder + polynomial head coefficients) on a prepared batch;
 - ``predict``: end to end, what ``/v1/predict`` pays per request after parsing: resampling the 100
-  histories to 10 Hz, building every actor's frame and nearest neighbours, the forward pass, and the
-  world-frame ``polycheck.Predictions`` (validated).
+  histories to 10 Hz, building every actor's frame and nearest neighbours, the lane features (for a model
+  with a lane encoder: the 10 lane centre lines of the scene, a point every 2 m), the forward pass, and
+  the world-frame ``polycheck.Predictions`` (validated).
 
-The scene is synthetic (10 lanes x 10 vehicles, 1 s of 10 Hz history each, 5-15 m/s, slight curvature):
-the cost does not depend on the values. Prints a table and writes ``benchmarks/results/model.json`` with
+The scene is synthetic (10 lanes x 10 vehicles, 1 s of 10 Hz history each, 5-15 m/s, slight curvature;
+the lanes are the 10 straight centre lines): the cost does not depend on the values. Prints a table and
+writes ``benchmarks/results/model.json`` with
 the machine, versions and thread counts. The target: ``predict`` <= 10 ms for 100 actors x 6 modes.
 
     python benchmarks/bench_model.py [--quick] [--checkpoint model/checkpoints/default.pt]
@@ -34,6 +36,7 @@ from polycheck_model.inference import (
     build_batch,
     resample_histories,
 )
+from polycheck_model.lanes import LaneIndex, lane_arrays
 from polycheck_model.network import Batch, ModelConfig, PredictorNetwork, parameter_count
 
 HERE = Path(__file__).resolve().parent
@@ -53,6 +56,12 @@ def scene(n_actors: int = 100, seed: int = 0) -> list[ActorHistory]:
         y = 3.5 * lane + 0.5 * speed * rate * t**2
         actors.append(ActorHistory(str(i), t, np.stack([x, y, yaw], axis=1), np.array([4.5, 1.9]), "vehicle"))
     return actors
+
+
+def scene_lanes() -> list[np.ndarray]:
+    """The 10 lane centre lines of :func:`scene` (x from -100 to 300 m, a point every 2 m)."""
+    x = np.arange(-100.0, 300.0 + 1e-9, 2.0)
+    return [np.column_stack([x, np.full_like(x, 3.5 * lane)]) for lane in range(10)]
 
 
 def timed(fn: object, repeats: int) -> dict[str, float]:
@@ -99,13 +108,20 @@ def main() -> int:
             0,
         )
     actors = scene(args.actors)
+    lanes = scene_lanes() if network.config.lanes > 0 else None
     rows = []
     load_before = os.getloadavg()
     for threads in (1, 2):
         predictor = Predictor(network, meta, threads=threads)
         grid = resample_histories(actors, predictor.history_s)
         extents = np.array([a.extent for a in actors])
-        batch, _ = build_batch(grid, extents, [a.agent_type for a in actors], network.config.neighbours)
+        batch, origin = build_batch(grid, extents, [a.agent_type for a in actors], network.config.neighbours)
+        if lanes is not None:
+            feats, masks = lane_arrays(
+                LaneIndex(lanes), origin, network.config.lanes, network.config.lane_points
+            )
+            batch.lanes = torch.from_numpy(feats)
+            batch.lane_mask = torch.from_numpy(masks.astype(np.float32))
         torch.set_num_threads(threads)
 
         def forward(batch: Batch = batch) -> None:
@@ -116,12 +132,17 @@ def main() -> int:
 
         rows.append({"threads": threads, "stage": "forward", **timed(forward, repeats)})
         rows.append(
-            {"threads": threads, "stage": "predict", **timed(lambda p=predictor: p.predict(actors), repeats)}
+            {
+                "threads": threads,
+                "stage": "predict",
+                **timed(lambda p=predictor: p.predict(actors, lanes=lanes), repeats),
+            }
         )
     config = network.config
     result = {
         "benchmark": f"{args.actors} actors x {config.modes} modes, {config.label} head, "
-        f"{config.encoder} encoder",
+        f"{config.encoder} encoder"
+        + (f", {config.lanes} lane slots x {config.lane_points} points" if lanes else ""),
         "checkpoint": source,
         "checkpoint_bytes": size,
         "parameters": parameter_count(network),

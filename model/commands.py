@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from polycheck.cli import Command
 
@@ -48,12 +49,57 @@ def _train_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--supervision-step", type=float, default=None, help="seconds (default 0.1)")
     group.add_argument("--supervision-times", type=_times, default=None, help="e.g. 0,2,4 (seconds)")
-    parser.add_argument("--loss", default="nll", choices=("nll", "smooth_l1"))
+    parser.add_argument(
+        "--loss",
+        default="wta_l1",
+        choices=("wta_l1", "nll", "smooth_l1"),
+        help="wta_l1 (v2, default): L1 winner mean + detached-mean NLL scales + soft-target classifier; "
+        "nll: v1",
+    )
+    parser.add_argument(
+        "--anchors", default="kmeans", choices=("kmeans", "cv"), help="mode anchors (poly and wp heads)"
+    )
+    parser.add_argument(
+        "--classifier-hidden", type=int, default=128, help="mode classifier hidden width (0: linear)"
+    )
+    parser.add_argument(
+        "--soft-temperature", type=float, default=1.0, help="soft-target temperature of wta_l1 (m)"
+    )
+    parser.add_argument(
+        "--no-scale-lift", action="store_true", help="do not lift log-scales to the floor (v1)"
+    )
+    parser.add_argument(
+        "--stride", type=float, default=0.1, help="seconds between training windows of a track (default 0.1)"
+    )
+    parser.add_argument("--mirror", action="store_true", help="left/right mirror augmentation")
+    parser.add_argument("--ema", type=float, default=0.999, help="weight moving-average decay (0: off)")
+    parser.add_argument(
+        "--lane-dropout",
+        type=float,
+        default=0.2,
+        help="fraction of training windows shown without lanes (a lane model must work without them)",
+    )
+    parser.add_argument(
+        "--lanes",
+        type=int,
+        default=None,
+        help="lane slots of the lane encoder (default 8 for vehicles, 0 for pedestrians; 0: no lanes)",
+    )
+    parser.add_argument("--lane-points", type=int, default=10, help="points per lane slot")
+    parser.add_argument(
+        "--lane-file",
+        type=Path,
+        default=None,
+        help="lane centre lines per scene (default: the shipped data/sample/ngsim_lanes.npz)",
+    )
+    parser.add_argument(
+        "--select", default="de", choices=("de", "loss"), help="keep the epoch with the lowest val DE or loss"
+    )
     parser.add_argument("--encoder", default="mlp", choices=("mlp", "gru", "attention"))
     parser.add_argument("--hidden", type=int, default=128)
-    parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--epochs", type=int, default=60)
     parser.add_argument(
-        "--patience", type=int, default=6, help="early stopping on the validation loss (epochs)"
+        "--patience", type=int, default=12, help="early stopping on the --select criterion (epochs)"
     )
     parser.add_argument("--batch-size", type=int, default=128)
     parser.add_argument("--lr", type=float, default=2e-3)
@@ -63,13 +109,32 @@ def _train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _splits_hash(path: Path | None, agent_type: str) -> str | None:
+    """SHA-256 of the split file used (the committed list by default), or None when a fresh split was made."""
+    import hashlib
+
+    from polycheck_model.data import splits_path
+
+    target = splits_path(agent_type) if path is None else Path(path)
+    return hashlib.sha256(target.read_bytes()).hexdigest() if target.is_file() else None
+
+
 def _train(args: argparse.Namespace) -> int:
     import numpy as np
     from polycheck_model.checkpoint import save_checkpoint
-    from polycheck_model.data import WindowConfig, load_or_make_splits, load_table, make_windows, split_table
+    from polycheck_model.data import (
+        WindowConfig,
+        drop_copies,
+        load_or_make_splits,
+        load_table,
+        make_windows,
+        split_table,
+    )
     from polycheck_model.evaluation import evaluate_network
     from polycheck_model.network import ModelConfig
     from polycheck_model.training import TrainConfig, train
+
+    from polycheck.splits import scene_groups
 
     if not 1 <= args.degree <= 8 or not 0 <= args.scale_degree <= 8:
         print(
@@ -100,6 +165,12 @@ def _train(args: argparse.Namespace) -> int:
             encoder=args.encoder,
             hidden=args.hidden,
             heading=args.agent_type != "pedestrian",
+            anchors="cv" if args.head == "km" else args.anchors,
+            classifier_hidden=args.classifier_hidden,
+            scale_lift=not args.no_scale_lift,
+            soft_temperature_m=args.soft_temperature,
+            lanes=(8 if args.agent_type == "vehicle" else 0) if args.lanes is None else args.lanes,
+            lane_points=args.lane_points,
         )
         settings = TrainConfig(
             epochs=args.epochs,
@@ -108,11 +179,41 @@ def _train(args: argparse.Namespace) -> int:
             patience=args.patience,
             seed=args.seed,
             threads=args.threads,
+            select=args.select,
+            mirror=args.mirror,
+            ema=args.ema,
+            lane_dropout=args.lane_dropout,
+            max_minutes=60.0,
         )
         table = load_table(args.data, args.agent_type)
         parts = split_table(table, load_or_make_splits(table, args.splits, args.agent_type))
-        windows_config = WindowConfig(history_s=args.history, horizon_s=args.horizon)
-        sets = {k: make_windows(v, windows_config, args.agent_type) for k, v in parts.items()}
+        groups = scene_groups(table)
+        sets = {
+            k: drop_copies(
+                make_windows(
+                    v,
+                    WindowConfig(
+                        history_s=args.history,
+                        horizon_s=args.horizon,
+                        stride_s=args.stride if k == "train" else 0.5,
+                    ),
+                    args.agent_type,
+                ),
+                groups,
+            )
+            for k, v in parts.items()
+        }
+        if config.lanes > 0:
+            from polycheck_model.lanes import LANE_FILE, attach_lanes, read_lane_file
+
+            lines = read_lane_file(args.lane_file or LANE_FILE)
+            missing_maps = sorted(set(table.scene_ids) - set(lines))
+            if missing_maps:
+                raise ValueError(
+                    f"--lane-file {args.lane_file or LANE_FILE}: no lanes for {len(missing_maps)} scene(s), "
+                    f"e.g. {missing_maps[0]!r} (use --lanes 0 to train without lanes)"
+                )
+            sets = {k: attach_lanes(w, lines, config.lanes, config.lane_points) for k, w in sets.items()}
     except (ValueError, FileNotFoundError) as exc:
         print(f"polycheck train: {exc}", file=sys.stderr)
         return 2
@@ -121,7 +222,10 @@ def _train(args: argparse.Namespace) -> int:
         train_w = train_w.subset(
             np.sort(np.random.default_rng(args.seed).choice(len(train_w), args.max_windows, replace=False))
         )
-    print(f"windows: train {len(train_w)}, val {len(sets['val'])} (test not read)")
+    print(
+        f"windows: train {len(train_w)} (stride {args.stride:g} s), val {len(sets['val'])} (stride 0.5 s; "
+        "test not read)"
+    )
     try:
         result = train(config, train_w, sets["val"], settings, progress=not args.quiet)
     except ValueError as exc:
@@ -134,12 +238,16 @@ def _train(args: argparse.Namespace) -> int:
         result.network,
         {
             "train": settings.to_dict(),
-            "windows": {"history_s": args.history, "horizon_s": args.horizon, "stride_s": 0.5},
+            "windows": {"history_s": args.history, "horizon_s": args.horizon, "stride_s": args.stride},
             "best_epoch": result.best_epoch,
+            "epochs_run": len(result.history),
             "val_loss": result.best_val_loss,
             f"val_de_{args.horizon:g}s": val_de,
+            f"val_min_fde_{args.horizon:g}s": float(val.min_fde.mean()),
             "train_windows": len(train_w),
             "data": [str(p) for p in args.data],
+            "splits_sha256": _splits_hash(args.splits, args.agent_type),
+            "history": result.history,
         },
     )
     print(
@@ -156,22 +264,64 @@ def _evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--split", default="test", choices=("train", "val", "test", "all"))
     parser.add_argument("--splits", type=Path, default=None, help="split file (default: the committed list)")
     parser.add_argument("--bootstrap", type=int, default=1000, help="bootstrap replicates")
+    parser.add_argument(
+        "--lane-file",
+        type=Path,
+        default=None,
+        help="lanes for a model with a lane encoder (default: the shipped data/sample/ngsim_lanes.npz)",
+    )
+    parser.add_argument(
+        "--no-lanes", action="store_true", help="evaluate a lane model without lanes (every slot empty)"
+    )
+
+
+SPEED_BANDS = ((0.0, 2.0), (2.0, 8.0), (8.0, 15.0), (15.0, float("inf")))
+"""Speed bands at t0 (m/s) of ``polycheck evaluate``'s ``by_speed`` section."""
+
+
+def _rows(metrics: Any, rows: Any) -> Any:
+    from polycheck_model.metrics import WindowMetrics
+
+    arrays = metrics.to_arrays()
+    return WindowMetrics.from_arrays({k: (v if k == "times" else v[rows]) for k, v in arrays.items()})
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    import numpy as np
     from polycheck_model.checkpoint import CheckpointError, load_checkpoint
-    from polycheck_model.data import WindowConfig, load_or_make_splits, load_table, make_windows, split_table
+    from polycheck_model.data import (
+        WindowConfig,
+        drop_copies,
+        load_or_make_splits,
+        load_table,
+        make_windows,
+        split_table,
+    )
     from polycheck_model.evaluation import evaluate_baseline, evaluate_network, plot_metrics, summarise
+
+    from polycheck.splits import scene_groups
 
     try:
         network, meta = load_checkpoint(args.checkpoint)
         config = network.config
         table = load_table(args.data, config.agent_type)
+        groups = scene_groups(table)
         if args.split != "all":
             table = split_table(table, load_or_make_splits(table, args.splits, config.agent_type))[args.split]
-        windows = make_windows(
-            table, WindowConfig(history_s=config.history_s, horizon_s=config.horizon_s), config.agent_type
+        windows = drop_copies(
+            make_windows(
+                table, WindowConfig(history_s=config.history_s, horizon_s=config.horizon_s), config.agent_type
+            ),
+            groups,
         )
+        if config.lanes > 0 and not args.no_lanes:
+            from polycheck_model.lanes import LANE_FILE, attach_lanes, read_lane_file
+
+            lines = read_lane_file(args.lane_file or LANE_FILE)
+            windows = attach_lanes(windows, lines, config.lanes, config.lane_points)
+            covered = {windows.keys[int(t)][0] for t in windows.track} & set(lines)
+            if len(windows) and not covered:
+                raise ValueError(f"--lane-file {args.lane_file or LANE_FILE}: no lanes for these scenes")
     except (CheckpointError, ValueError, FileNotFoundError) as exc:
         print(f"polycheck evaluate: {exc}", file=sys.stderr)
         return 2
@@ -187,10 +337,33 @@ def _evaluate(args: argparse.Namespace) -> int:
         "checkpoint": str(args.checkpoint),
         "model": config.to_dict(),
         "split": args.split,
+        "lanes": bool(config.lanes > 0 and not args.no_lanes),
         "metrics": summarise(metrics, windows.track.astype(float), n_boot=args.bootstrap),
         "constant_velocity": summarise(cv, windows.track.astype(float), n_boot=args.bootstrap),
         "checkpoint_meta": meta,
     }
+    from polycheck_model.metrics import bootstrap_interval
+
+    horizon_key = f"de_{config.horizon_s:g}s"
+    summary["gain_over_cv"] = {
+        horizon_key: bootstrap_interval(
+            cv.at("de", config.horizon_s) - metrics.at("de", config.horizon_s),
+            windows.track.astype(np.int64),
+            n_boot=args.bootstrap,
+        ),
+        "note": "per-window paired difference CV - model (m), 95 % bootstrap over tracks",
+    }
+    speed = windows.speed0()
+    track = windows.track.astype(float)
+    summary["by_speed"] = {}
+    for low, high in SPEED_BANDS:
+        rows = (speed >= low) & (speed < high)
+        if rows.sum() >= 10:
+            band = f"{low:g}-{high:g} m/s" if np.isfinite(high) else f">= {low:g} m/s"
+            summary["by_speed"][band] = {
+                "model": summarise(_rows(metrics, rows), track[rows], n_boot=args.bootstrap),
+                "constant_velocity": summarise(_rows(cv, rows), track[rows], n_boot=args.bootstrap),
+            }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "metrics.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
     plot_metrics(
@@ -201,7 +374,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     print(
         f"{config.label}: {m['windows']} windows / {m['tracks']} tracks, DE@{config.horizon_s:g}s "
         f"{m[key][0]:.3f} m [{m[key][1]:.3f}, {m[key][2]:.3f}] "
-        f"(CV {summary['constant_velocity'][key][0]:.3f}) "
+        f"(CV {summary['constant_velocity'][key][0]:.3f}; paired gain "
+        f"{summary['gain_over_cv'][key][0]:.3f} [{summary['gain_over_cv'][key][1]:.3f}, "
+        f"{summary['gain_over_cv'][key][2]:.3f}]) "
         f"-> {args.out / 'metrics.json'}"
     )
     return 0

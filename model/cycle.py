@@ -104,7 +104,8 @@ def plan_cycle(
     """
     started = time.perf_counter()
     timing: dict[str, float] = {}
-    pred, models = predict_snapshot(snapshot, predictor)
+    centre_lines = None if lanes is None else [ll.centre for ll in lanes]
+    pred, models = predict_snapshot(snapshot, predictor, lanes=centre_lines)
     t1 = time.perf_counter()
     timing["predict"] = 1e3 * (t1 - started)
     ego = state if state is not None else snapshot.ego_state()

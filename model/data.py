@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Final
 
@@ -105,6 +105,9 @@ class Windows:
         track: ``(N,)`` int64 index into ``keys`` (the bootstrap resamples these clusters).
         keys: the distinct ``(scene_id, track_id)`` pairs.
         config: the window configuration.
+        lanes: ``(N, L, P, 2)`` float32 lane centre lines near the target, actor frame (m), or None
+            (:func:`polycheck_model.lanes.attach_lanes`).
+        lane_mask: ``(N, L)`` bool, which lane slots hold a line, or None.
     """
 
     history: NDArrayF32
@@ -120,6 +123,8 @@ class Windows:
     track: NDArrayI64
     keys: tuple[tuple[str, str], ...]
     config: WindowConfig
+    lanes: NDArrayF32 | None = None
+    lane_mask: NDArrayBool | None = None
 
     def __post_init__(self) -> None:
         n = self.history.shape[0]
@@ -148,6 +153,17 @@ class Windows:
                 raise ValueError(f"Windows.{name}{list(index)}: expected finite values")
         if n and (self.track.min() < 0 or self.track.max() >= len(self.keys)):
             raise ValueError("Windows.track: expected indices into keys")
+        if (self.lanes is None) != (self.lane_mask is None):
+            raise ValueError("Windows.lanes / lane_mask: expected both or neither")
+        if self.lanes is not None and self.lane_mask is not None:
+            if self.lanes.ndim != 4 or self.lanes.shape[0] != n or self.lanes.shape[3] != 2:
+                raise ValueError(f"Windows.lanes: expected shape ({n}, L, P, 2), got {self.lanes.shape}")
+            if self.lane_mask.shape != self.lanes.shape[:2]:
+                raise ValueError(
+                    f"Windows.lane_mask: expected shape {self.lanes.shape[:2]}, got {self.lane_mask.shape}"
+                )
+            if not np.isfinite(self.lanes).all():
+                raise ValueError("Windows.lanes: expected finite values")
 
     def __len__(self) -> int:
         return int(self.history.shape[0])
@@ -173,6 +189,14 @@ class Windows:
             self.track[rows],
             self.keys,
             self.config,
+            None if self.lanes is None else self.lanes[rows],
+            None if self.lane_mask is None else self.lane_mask[rows],
+        )
+
+    def with_lanes(self, lanes: NDArrayF32, lane_mask: NDArrayBool) -> Windows:
+        """The same windows with lane features ``(N, L, P, 2)`` and mask ``(N, L)``."""
+        return replace(
+            self, lanes=np.ascontiguousarray(lanes, np.float32), lane_mask=np.asarray(lane_mask, bool)
         )
 
     def speed0(self) -> NDArrayF64:
@@ -423,6 +447,38 @@ def write_split_lists(tables: dict[str, TrackTable], directory: Path = SPLITS_DI
     return out
 
 
+def drop_copies(windows: Windows, groups: dict[str, str]) -> Windows:
+    """Drop the windows that repeat, in another scene of the same group, a window already seen.
+
+    Shifted copies of one recording (:func:`polycheck.splits.scene_groups`) give the same target the same
+    motion under another map origin; in the actor frame their windows are equal. A window is a copy when
+    an earlier scene (in scene order) of its group has a window of the same track id whose history and
+    future agree to 1 cm / 0.01 in sin, cos. Windows of one scene are never compared with each other (a
+    car standing at a light gives equal windows that are not copies).
+
+    Args:
+        windows: the windows.
+        groups: ``{scene_id: group}`` (scenes absent from it are their own group).
+    """
+    if len(windows) == 0:
+        return windows
+    seen: dict[tuple[str, str, bytes], str] = {}
+    keep = np.ones(len(windows), dtype=bool)
+    content = np.round(
+        np.concatenate(
+            [windows.history.reshape(len(windows), -1), windows.future.reshape(len(windows), -1)], 1
+        ),
+        2,
+    ).astype(np.float32) + np.float32(0.0)  # + 0.0 turns -0.0 into 0.0 so equal values hash equal
+    for i in range(len(windows)):
+        scene, track_id = windows.keys[int(windows.track[i])]
+        key = (groups.get(scene, scene), track_id.split("#")[0], content[i].tobytes())
+        first = seen.setdefault(key, scene)
+        if first != scene:
+            keep[i] = False
+    return windows if keep.all() else windows.subset(np.flatnonzero(keep))
+
+
 def window_counts(windows: dict[str, Windows]) -> dict[str, dict[str, int]]:
     """``{split: {"windows": n, "tracks": n}}`` for reporting how thin a set is."""
     return {name: {"windows": len(w), "tracks": w.n_tracks} for name, w in windows.items()}
@@ -449,6 +505,7 @@ __all__ = [
     "STEP_S",
     "WindowConfig",
     "Windows",
+    "drop_copies",
     "load_or_make_splits",
     "load_table",
     "make_windows",

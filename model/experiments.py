@@ -37,6 +37,7 @@ from polycheck_model.data import (
     NDArrayF64,
     WindowConfig,
     Windows,
+    drop_copies,
     load_or_make_splits,
     load_table,
     make_windows,
@@ -53,12 +54,18 @@ from polycheck_model.metrics import (
 from polycheck_model.network import ModelConfig
 from polycheck_model.training import TrainConfig
 
+from polycheck.splits import scene_groups
+
 REPO_ROOT: Final = Path(__file__).resolve().parent.parent
 DEFAULT_VEHICLES: Final = REPO_ROOT / "data" / "sample" / "ngsim_tracks.csv.gz"
 DEFAULT_PEDESTRIANS: Final = REPO_ROOT / "data" / "sample" / "sind"
 EXPERIMENTS: Final = ("table1", "table2", "table3", "table4", "figure5", "figure6")
 #: A vehicle is non-static (Fig. 3) when its recorded centroid moves at least this far over the horizon (m).
 NON_STATIC_TRAVEL_M: Final = 2.0
+#: Seconds between the training windows of one track (validation and test windows: 0.5 s).
+TRAIN_STRIDE_S: Final = 0.1
+#: Weight moving-average decay of every run (the v2 recipe; the shipped model uses the same).
+EMA: Final = 0.999
 SPARSE_MIN_SPEED: Final = 0.2
 
 #: The paper's numbers (PAPER.md), for the side-by-side tables.
@@ -108,9 +115,9 @@ class Budget:
     """
 
     epochs: dict[str, int] = field(
-        default_factory=lambda: {"vehicle4": 20, "vehicle8": 40, "pedestrian4": 25}
+        default_factory=lambda: {"vehicle4": 30, "vehicle8": 40, "pedestrian4": 40}
     )
-    patience: int = 5
+    patience: int = 8
     seeds: int = 3
     max_train_windows: int | None = None
     n_boot: int = 1000
@@ -228,8 +235,19 @@ class DataSets:
             table = load_table(source, kind)
             splits = load_or_make_splits(table, None, kind)
             parts = split_table(table, splits)
-            config = WindowConfig(horizon_s=horizon)
-            self.cache[key] = {name: make_windows(part, config, kind) for name, part in parts.items()}
+            groups = scene_groups(table)
+            # training windows at every 0.1 s (the v2 recipe), evaluation windows every 0.5 s as before
+            self.cache[key] = {
+                name: drop_copies(
+                    make_windows(
+                        part,
+                        WindowConfig(horizon_s=horizon, stride_s=TRAIN_STRIDE_S if name == "train" else 0.5),
+                        kind,
+                    ),
+                    groups,
+                )
+                for name, part in parts.items()
+            }
         return self.cache[key]
 
 
@@ -266,7 +284,9 @@ def run_one(
         return folder
     folder.mkdir(parents=True, exist_ok=True)
     sets = data.get(spec.data)
-    settings = TrainConfig(epochs=budget.epochs[spec.data], patience=budget.patience, seed=seed)
+    settings = TrainConfig(
+        epochs=budget.epochs[spec.data], patience=budget.patience, seed=seed, ema=EMA, max_minutes=30.0
+    )
     train_windows = _cap(sets["train"], budget.max_train_windows, seed)
     val_windows = _cap(
         sets["val"], None if budget.max_train_windows is None else budget.max_train_windows // 2, seed

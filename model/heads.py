@@ -7,7 +7,16 @@ unitless, times in seconds.
 
 All heads add their output to a constant-velocity *anchor* (the target's speed at t0 along the actor
 frame's x axis), so an untrained head already extrapolates; the anchor is exact in each head's own
-representation (a linear polynomial, waypoints on a line, the kinematic model's initial speed).
+representation (a linear polynomial, waypoints on a line, the kinematic model's initial speed). The
+polynomial and waypoint heads can add per-mode *offset anchors* on top (``(M, F, 2)`` positions on the
+0.1 s grid, e.g. k-means centroids of the training futures' offsets from constant velocity, see
+:func:`polycheck_model.anchors.kmeans_anchors`): stored as a buffer in the state dict, so mode m starts
+at its own manoeuvre instead of every mode starting on constant velocity.
+
+The polynomial head can also *lift* its log-scale polynomials (``scale_floor``): each mode's position
+log-scale is shifted up until its smallest Bernstein control point on [0, 1] is ``log(floor)``, so
+``b(t) >= floor`` at every instant of the horizon and the polynomial served is the one evaluated (a floor
+``max(b, f)`` is not a polynomial in log space).
 
 - :class:`PolynomialHead`: ``(d + 1)`` mean and ``(k + 1)`` log-scale coefficients per component over
   ``tau = t / T``, evaluated with :func:`polycheck.basis.vandermonde` (the library's basis: one source of
@@ -78,7 +87,11 @@ class Head(nn.Module):
         self.modes = modes
         self.components = components
         self.horizon_s = float(horizon_s)
-        self.mode_logits = nn.Linear(in_dim, modes)
+        self.mode_logits: nn.Module = nn.Linear(in_dim, modes)
+
+    def use_classifier(self, in_dim: int, hidden: int) -> None:
+        """Replace the linear mode classifier by a 2-layer MLP of width ``hidden`` (v2 recipe)."""
+        self.mode_logits = nn.Sequential(nn.Linear(in_dim, hidden), nn.ReLU(), nn.Linear(hidden, self.modes))
 
     def _anchor(self, speed0: Tensor, times: Tensor) -> Tensor:
         """``(B, 1, n, C)`` constant-velocity values along x, heading (0, 1)."""
@@ -108,6 +121,8 @@ class PolynomialHead(Head):
         horizon_s: float,
         degree: int,
         scale_degree: int | None = 1,
+        anchors: Tensor | None = None,
+        scale_floor: tuple[float, ...] | None = None,
     ) -> None:
         super().__init__(in_dim, modes, components, horizon_s)
         if not 1 <= degree <= basis.MAX_DEGREE:
@@ -127,6 +142,20 @@ class PolynomialHead(Head):
         out_scale = torch.ones(components, 1)
         out_scale[:2] = POSITION_SCALE_M
         self.register_buffer("out_scale", out_scale, persistent=False)
+        self.anchor_coefficients: Tensor | None
+        self.register_buffer(
+            "anchor_coefficients", None if anchors is None else _anchor_polynomials(anchors, modes, degree)
+        )
+        self.log_floor: Tensor | None
+        self.to_bernstein: Tensor | None
+        lift = scale_floor is not None and scale_degree is not None
+        floor = torch.log(torch.tensor(scale_floor[:components])) if lift and scale_floor else None
+        self.register_buffer("log_floor", floor, persistent=False)
+        self.register_buffer(
+            "to_bernstein",
+            _power_to_bernstein(scale_degree) if lift and scale_degree is not None else None,
+            persistent=False,
+        )
 
     def coefficients(self, embedding: Tensor, speed0: Tensor) -> tuple[Tensor, Tensor | None]:
         """Mean ``(B, M, C, d + 1)`` and log-scale ``(B, M, C, k + 1)`` (or None) coefficients over tau.
@@ -142,11 +171,19 @@ class PolynomialHead(Head):
         if self.components == 4:
             anchor[:, :, 3, 0] = 1.0
         mean = mean + anchor
+        if self.anchor_coefficients is not None:
+            mean = torch.cat(
+                [mean[:, :, :2] + self.anchor_coefficients[None].to(mean.dtype), mean[:, :, 2:]], dim=2
+            )
         log_scale = None
         if self.scale_layer is not None and self.scale_degree is not None:
             log_scale = self.scale_layer(embedding).view(
                 b, self.modes, self.components, self.scale_degree + 1
             )
+            if self.log_floor is not None and self.to_bernstein is not None:
+                lowest = torch.einsum("bmcj,kj->bmck", log_scale, self.to_bernstein.to(log_scale.dtype))
+                lift = torch.relu(self.log_floor.to(log_scale.dtype) - lowest.amin(dim=-1))  # (B, M, C)
+                log_scale = torch.cat([log_scale[..., :1] + lift[..., None], log_scale[..., 1:]], dim=-1)
         return mean, log_scale
 
     def basis_matrix(self, times: Tensor, degree: int) -> Tensor:
@@ -166,6 +203,24 @@ class PolynomialHead(Head):
             v_scale = self.basis_matrix(times, self.scale_degree)
             scale = torch.exp(torch.einsum("bmcj,nj->bmnc", log_scale_c, v_scale))
         return HeadOutput(mean, scale, self.mode_logits(embedding), mean.new_zeros(()))
+
+
+def _anchor_polynomials(anchors: Tensor, modes: int, degree: int) -> Tensor:
+    """``(M, 2, d + 1)`` least-squares power coefficients over tau of ``anchors (M, F, 2)`` (0.1 s grid)."""
+    if anchors.ndim != 3 or anchors.shape[0] != modes or anchors.shape[2] != 2:
+        raise ValueError(f"anchors: expected shape ({modes}, F, 2), got {tuple(anchors.shape)}")
+    tau = np.linspace(0.0, 1.0, anchors.shape[1])
+    v = basis.vandermonde(tau, degree)  # (F, d + 1)
+    values = anchors.detach().double().numpy()  # (M, F, 2)
+    coef, *_ = np.linalg.lstsq(v, values.transpose(1, 0, 2).reshape(v.shape[0], -1), rcond=None)
+    out = coef.reshape(degree + 1, modes, 2).transpose(1, 2, 0)
+    return torch.from_numpy(np.ascontiguousarray(out)).float()
+
+
+def _power_to_bernstein(degree: int) -> Tensor:
+    """``(k + 1, k + 1)`` matrix: Bernstein control points = matrix @ power coefficients (over [0, 1])."""
+    m = basis.power_to_bernstein(np.eye(degree + 1)).T  # row j of eye -> column j of the matrix
+    return torch.from_numpy(np.ascontiguousarray(m)).float()
 
 
 def interpolate(values: Tensor, knots: Tensor, times: Tensor) -> Tensor:
@@ -202,9 +257,16 @@ class WaypointHead(Head):
         horizon_s: float,
         knots: list[float],
         scales: bool = True,
+        anchors: Tensor | None = None,
     ) -> None:
         super().__init__(in_dim, modes, components, horizon_s)
         self.register_buffer("knots", torch.tensor(knots, dtype=torch.float32), persistent=False)
+        self.anchor_values: Tensor | None
+        at_knots = None
+        if anchors is not None:
+            grid = torch.arange(anchors.shape[1], dtype=torch.float32) * 0.1
+            at_knots = interpolate(anchors[None].float(), grid, self.knots)[0].contiguous()  # (M, K, 2)
+        self.register_buffer("anchor_values", at_knots)
         n = len(knots)
         self.mean_layer = nn.Linear(in_dim, modes * n * components)
         self.scale_layer = nn.Linear(in_dim, modes * n * components) if scales else None
@@ -221,6 +283,8 @@ class WaypointHead(Head):
         b, n = embedding.shape[0], self.knots.shape[0]
         mean = self.mean_layer(embedding).view(b, self.modes, n, self.components) * self.out_scale
         mean = mean + self._anchor(speed0, self.knots)
+        if self.anchor_values is not None:
+            mean = torch.cat([mean[..., :2] + self.anchor_values[None].to(mean.dtype), mean[..., 2:]], dim=-1)
         log_scale = None
         if self.scale_layer is not None:
             log_scale = self.scale_layer(embedding).view(b, self.modes, n, self.components)

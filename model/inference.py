@@ -364,11 +364,23 @@ class Predictor:
         """The head's short name (e.g. "P2")."""
         return self.network.config.label
 
-    def predict(self, actors: Sequence[ActorHistory], targets: Sequence[int] | None = None) -> Predictions:
+    @property
+    def uses_lanes(self) -> bool:
+        """Whether the network has a lane encoder (it then predicts best with ``lanes``)."""
+        return self.network.config.lanes > 0
+
+    def predict(
+        self,
+        actors: Sequence[ActorHistory],
+        targets: Sequence[int] | None = None,
+        lanes: Sequence[NDArrayF64] | None = None,
+    ) -> Predictions:
         """World-frame predictions (one slot per mode; ids kept) for ``actors[targets]`` (default: all).
 
         Every actor of ``actors`` is a neighbour candidate of every target; only targets need the whole
-        ``history_s`` of history.
+        ``history_s`` of history. ``lanes``: lane centre lines ``[(k, 2)]`` in the map frame (m), in their
+        direction of travel, used by a model with a lane encoder (:mod:`polycheck_model.lanes`; ignored
+        otherwise; None: no lane context, every lane slot masked).
 
         Raises:
             HistoryError: a history too short or malformed (``index`` into ``actors``).
@@ -396,6 +408,13 @@ class Predictor:
                 batch.speed0[picked],
             )
             origin, extents, ids = origin[rows], extents[rows], [ids[i] for i in rows.tolist()]
+        config = self.network.config
+        if config.lanes > 0 and lanes:
+            from polycheck_model.lanes import LaneIndex, lane_arrays
+
+            feats, masks = lane_arrays(LaneIndex(lanes), origin, config.lanes, config.lane_points)
+            batch.lanes = torch.from_numpy(feats)
+            batch.lane_mask = torch.from_numpy(masks.astype(np.float32))
         try:
             return self.predict_batch(batch, origin, extents, ids)
         except PredictionError as exc:

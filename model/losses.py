@@ -2,7 +2,12 @@
 
 - :func:`laplace_nll`: ``log(2b) + |y - mu| / b`` per component, with ``b`` floored
   (:data:`SCALE_FLOOR`: 0.05 m for positions, 0.01 for sin/cos).
-- :func:`prediction_loss` with ``loss="nll"``: multimodal winner-takes-all — the NLL (summed over
+- :func:`prediction_loss` with ``loss="wta_l1"`` (the v2 recipe): the winner is the mode with the smallest
+  average centroid distance to the truth; its mean is trained by L1 (summed over components, averaged over
+  supervised times), its scales by the Laplace NLL against its *detached* mean (so the NLL cannot pull the
+  mean toward where the scale is cheap), and the mode logits by the cross-entropy against soft targets
+  ``softmax(-ADE_m / T)`` (every mode's distance counts, not only the winner's index);
+- with ``loss="nll"`` (v1): multimodal winner-takes-all — the NLL (summed over
   components, averaged over supervised times) of the mode whose mean centroid is closest to the truth on
   average, plus the cross-entropy of the mode logits against that mode; with ``loss="smooth_l1"``: the
   single-mode smooth-L1 of the mean (summed over components, averaged over times; paper Table III).
@@ -54,14 +59,21 @@ class LossParts:
     regulariser: float
 
 
-def prediction_loss(output: HeadOutput, target: Tensor, loss: str = "nll", relax: float = 0.0) -> LossParts:
+def prediction_loss(
+    output: HeadOutput,
+    target: Tensor,
+    loss: str = "nll",
+    relax: float = 0.0,
+    temperature_m: float = 1.0,
+) -> LossParts:
     """Compute the training loss of one batch.
 
     Args:
         output: the head's output at the supervised times: mean/scale ``(B, M, n, C)``.
         target: ``(B, n, C')`` truth at the same times, actor frame; its first C columns are used.
-        loss: "nll" or "smooth_l1".
-        relax: weight of the mean NLL of the non-winning modes (0 = plain winner-takes-all).
+        loss: "wta_l1", "nll" or "smooth_l1".
+        relax: weight of the mean NLL of the non-winning modes (0 = plain winner-takes-all; "nll" only).
+        temperature_m: soft-target temperature of "wta_l1" (m).
 
     Raises:
         ValueError: an unknown loss, or smooth-L1 with more than one mode.
@@ -74,8 +86,10 @@ def prediction_loss(output: HeadOutput, target: Tensor, loss: str = "nll", relax
         reg = F.smooth_l1_loss(output.mean[:, 0], y, reduction="none").sum(-1).mean()
         total = reg + output.regulariser
         return LossParts(total, float(reg.detach()), 0.0, float(output.regulariser.detach()))
+    if loss == "wta_l1":
+        return _wta_l1(output, y, temperature_m)
     if loss != "nll":
-        raise ValueError(f"loss = {loss!r}: expected 'nll' or 'smooth_l1'")
+        raise ValueError(f"loss = {loss!r}: expected 'wta_l1', 'nll' or 'smooth_l1'")
     nll = laplace_nll(y[:, None], output.mean, output.scale).sum(-1).mean(-1)  # (B, M)
     with torch.no_grad():
         de = torch.linalg.vector_norm(output.mean[..., :2] - y[:, None, :, :2], dim=-1).mean(-1)
@@ -87,3 +101,26 @@ def prediction_loss(output: HeadOutput, target: Tensor, loss: str = "nll", relax
     ce = F.cross_entropy(output.logits, best) if output.mean.shape[1] > 1 else wta.new_zeros(())
     total = wta + ce + output.regulariser
     return LossParts(total, float(wta.detach()), float(ce.detach()), float(output.regulariser.detach()))
+
+
+def _wta_l1(output: HeadOutput, y: Tensor, temperature_m: float) -> LossParts:
+    """The v2 loss (see the module docstring); ``y (B, n, C)``."""
+    ade = torch.linalg.vector_norm(output.mean[..., :2] - y[:, None, :, :2], dim=-1).mean(-1)  # (B, M)
+    best = ade.detach().argmin(dim=1)
+    pick = best[:, None, None, None].expand(-1, 1, *output.mean.shape[2:])
+    mean = output.mean.gather(1, pick)[:, 0]  # (B, n, C)
+    scale = output.scale.gather(1, pick)[:, 0]
+    regression = (mean - y).abs().sum(-1).mean()
+    nll = laplace_nll(y, mean.detach(), scale).sum(-1).mean()
+    if output.mean.shape[1] > 1:
+        soft = torch.softmax(-ade.detach() / temperature_m, dim=1)
+        ce = -(soft * torch.log_softmax(output.logits, dim=1)).sum(dim=1).mean()
+    else:
+        ce = regression.new_zeros(())
+    total = regression + nll + ce + output.regulariser
+    return LossParts(
+        total,
+        float(regression.detach() + nll.detach()),
+        float(ce.detach()),
+        float(output.regulariser.detach()),
+    )

@@ -22,8 +22,10 @@ from typing import Final
 import numpy as np
 from polycheck_model.data import STEP_S, NDArrayF64, NDArrayI64
 
-CALIBRATION_TIMES: Final = (0.0, 2.0, 4.0)
-"""Times (s) of the reliability diagrams."""
+CALIBRATION_TIMES: Final = (1.0, 2.0, 4.0)
+"""Times (s) of the reliability diagrams. Not 0 s: at t = 0 the truth is the observed position, the origin
+of the actor frame, and every mode's mean starts there, so every PIT value is 0.5 whatever the scales (the
+v1 tables' "0 s" column measured nothing but that)."""
 REALISM_NAMES: Final = ("max_long_accel", "min_long_accel", "max_lat_accel", "max_lat_speed")
 #: Below this speed (m/s) the direction of motion is undefined; lateral quantities count 0 there.
 REALISM_MIN_SPEED: Final = 0.5

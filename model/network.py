@@ -31,13 +31,24 @@ from polycheck_model.heads import (
     WaypointHead,
     supervised_times,
 )
+from polycheck_model.losses import SCALE_FLOOR
 from torch import Tensor, nn
 
 INPUT_SCALE_M: Final = 10.0
 """Input positions are divided by this (m)."""
 ENCODERS: Final = ("mlp", "gru", "attention")
 HEADS: Final = ("wp", "poly", "km")
-LOSSES: Final = ("nll", "smooth_l1")
+LOSSES: Final = ("wta_l1", "nll", "smooth_l1")
+ANCHORS: Final = ("kmeans", "cv")
+#: What a checkpoint written before the v2 recipe meant by the keys it does not have.
+LEGACY_DEFAULTS: Final[dict[str, Any]] = {
+    "anchors": "cv",
+    "classifier_hidden": 0,
+    "scale_lift": False,
+    "soft_temperature_m": 1.0,
+    "lanes": 0,
+    "lane_points": 10,
+}
 
 
 @dataclass(frozen=True)
@@ -54,13 +65,23 @@ class ModelConfig:
         history_s: seconds of history (s).
         supervision_step_s: dense supervision step (s), or None with ``supervision_times``.
         supervision_times: explicit supervised times (s), or None.
-        loss: "nll" (Laplace NLL + WTA + mode cross-entropy) or "smooth_l1" (single mode, no scales).
+        loss: "wta_l1" (v2: L1 of the winning mode's mean, Laplace NLL of its scales against the detached
+            mean, soft-target cross-entropy of the modes), "nll" (v1: Laplace NLL of the winner + hard
+            cross-entropy) or "smooth_l1" (single mode, no scales).
         encoder: "mlp", "gru" or "attention".
         hidden: embedding width D.
         neighbours: K neighbour slots.
         heading: whether sin/cos are modelled (C = 4) or not (C = 2, pedestrians).
         km_penalty: L2 weight on the KM head's outputs.
         relax: weight of the non-winning modes' NLL in the winner-takes-all loss (0 = plain WTA).
+        anchors: "kmeans" (per-mode offset anchors from the training futures, poly and wp heads) or "cv";
+            None: "kmeans", except "cv" for the KM head (which has no offset anchors).
+        classifier_hidden: width of the mode classifier's hidden layer (0: one linear layer).
+        scale_lift: lift the log-scale polynomials to the floor (poly head; see :mod:`heads`), so the
+            scales served are the scales evaluated.
+        soft_temperature_m: temperature (m) of the classifier's soft targets ``softmax(-ADE_m / T)``.
+        lanes: L lane slots of the lane encoder (0: no lane input; :mod:`polycheck_model.lanes`).
+        lane_points: P points per lane slot.
     """
 
     agent_type: str = "vehicle"
@@ -72,13 +93,19 @@ class ModelConfig:
     history_s: float = 1.0
     supervision_step_s: float | None = 0.1
     supervision_times: tuple[float, ...] | None = None
-    loss: str = "nll"
+    loss: str = "wta_l1"
     encoder: str = "mlp"
     hidden: int = 128
     neighbours: int = 8
     heading: bool = True
     km_penalty: float = 0.1
     relax: float = 0.0
+    anchors: str | None = None
+    classifier_hidden: int = 128
+    scale_lift: bool = True
+    soft_temperature_m: float = 1.0
+    lanes: int = 0
+    lane_points: int = 10
 
     def __post_init__(self) -> None:
         if self.head not in HEADS:
@@ -87,6 +114,18 @@ class ModelConfig:
             raise ValueError(f"encoder = {self.encoder!r}: expected one of {', '.join(ENCODERS)}")
         if self.loss not in LOSSES:
             raise ValueError(f"loss = {self.loss!r}: expected one of {', '.join(LOSSES)}")
+        if self.anchors is None:
+            object.__setattr__(self, "anchors", "cv" if self.head == "km" else "kmeans")
+        if self.anchors not in ANCHORS:
+            raise ValueError(f"anchors = {self.anchors!r}: expected one of {', '.join(ANCHORS)}")
+        if self.anchors == "kmeans" and self.head == "km":
+            raise ValueError("anchors = 'kmeans': the KM head has no offset anchors (use 'cv')")
+        if self.lanes < 0 or self.lane_points < 2:
+            raise ValueError(
+                f"lanes = {self.lanes}, lane_points = {self.lane_points}: expected >= 0 and >= 2"
+            )
+        if not self.soft_temperature_m > 0:
+            raise ValueError(f"soft_temperature_m = {self.soft_temperature_m!r}: expected > 0")
         if self.loss == "smooth_l1" and self.modes != 1:
             raise ValueError("loss = 'smooth_l1' is the single-mode variant: expected modes = 1")
         if self.head == "km" and not self.heading:
@@ -128,12 +167,18 @@ class ModelConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ModelConfig:
-        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``; keys added by the v2 recipe take
+        :data:`LEGACY_DEFAULTS` when absent (a v1 checkpoint keeps meaning what it meant)."""
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"model config: unknown keys {unknown}")
-        return cls(**data)
+        return cls(**{**LEGACY_DEFAULTS, **data})
+
+    @property
+    def future_steps(self) -> int:
+        """F: 0.1 s samples of ``0..T``."""
+        return round(self.horizon_s / STEP_S) + 1
 
 
 @dataclass
@@ -149,6 +194,8 @@ class Batch:
         agent_type: ``(B,)`` int64.
         speed0: ``(B,)`` m/s.
         future: ``(B, F, 4)`` targets at 0, 0.1, ..., T (None at inference).
+        lanes: ``(B, L, P, 2)`` lane centre lines, actor frame (m), or None (no lane context).
+        lane_mask: ``(B, L)`` float 0/1, or None.
     """
 
     history: Tensor
@@ -160,6 +207,8 @@ class Batch:
     speed0: Tensor
     future: Tensor | None = None
     extra: dict[str, Tensor] = field(default_factory=dict)
+    lanes: Tensor | None = None
+    lane_mask: Tensor | None = None
 
 
 def speed_from_history(history: np.ndarray) -> np.ndarray:
@@ -183,6 +232,10 @@ def batch_from_windows(
         agent_type=torch.from_numpy(np.ascontiguousarray(windows.agent_type[sel])),
         speed0=torch.from_numpy(speed_from_history(history)),
         future=torch.from_numpy(np.ascontiguousarray(windows.future[sel])) if with_future else None,
+        lanes=None if windows.lanes is None else torch.from_numpy(np.ascontiguousarray(windows.lanes[sel])),
+        lane_mask=None
+        if windows.lane_mask is None
+        else torch.from_numpy(np.ascontiguousarray(windows.lane_mask[sel], dtype=np.float32)),
     )
 
 
@@ -193,12 +246,41 @@ def _mlp(sizes: list[int]) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
-class Encoder(nn.Module):
-    """Target + neighbour encoder → ``(B, D)`` embedding (see the module docstring for the variants)."""
+class LaneEncoder(nn.Module):
+    """Polyline encoder: per point ``[x, y, unit direction]`` through a shared MLP, max over the points,
+    one more layer per lane, masked max over the lanes → ``(B, D)`` (zeros where no lane is present)."""
 
-    def __init__(self, kind: str, history_steps: int, hidden: int) -> None:
+    def __init__(self, hidden: int, width: int = 32) -> None:
+        super().__init__()
+        # narrow per point (L x P points per actor): at 64 wide this encoder took 4 of the 12 ms that
+        # 100 actors cost end to end (benchmarks/bench_model.py), at 32 about 1.5
+        self.point_mlp = _mlp([4, width // 2, width])
+        self.lane_mlp = _mlp([width, hidden])
+
+    def forward(self, lanes: Tensor, mask: Tensor) -> Tensor:
+        """``lanes (B, L, P, 2)`` m, ``mask (B, L)`` 0/1 → ``(B, D)``."""
+        step = lanes[:, :, 1:] - lanes[:, :, :-1]
+        step = torch.cat([step, step[:, :, -1:]], dim=2)
+        direction = step / torch.linalg.vector_norm(step, dim=-1, keepdim=True).clamp(min=1e-3)
+        points = torch.cat([lanes / INPUT_SCALE_M, direction], dim=-1)
+        per_lane = self.lane_mlp(self.point_mlp(points).amax(dim=2))  # (B, L, D)
+        neg = torch.finfo(per_lane.dtype).min
+        pooled = torch.where(mask[..., None] > 0, per_lane, torch.full_like(per_lane, neg)).amax(dim=1)
+        any_lane = mask.amax(dim=1, keepdim=True) > 0
+        return torch.where(any_lane, pooled, torch.zeros_like(pooled))
+
+
+class Encoder(nn.Module):
+    """Target + neighbour (+ lane) encoder → ``(B, D)`` embedding (see the module docstring)."""
+
+    def __init__(
+        self, kind: str, history_steps: int, hidden: int, lanes: int = 0, lane_points: int = 10
+    ) -> None:
         super().__init__()
         self.kind = kind
+        self.lanes = lanes
+        self.lane_points = lane_points
+        self.lane_encoder = LaneEncoder(hidden) if lanes > 0 else None
         h = history_steps
         static = 2 + 4 + 1  # extent, type one-hot, speed
         if kind == "gru":
@@ -211,7 +293,7 @@ class Encoder(nn.Module):
             self.neighbour_mlp = _mlp([h * 5 + 2, hidden, hidden])
         if kind == "attention":
             self.attention = nn.MultiheadAttention(hidden, num_heads=4, batch_first=True)
-        self.fuse = _mlp([2 * hidden, hidden])
+        self.fuse = _mlp([(3 if lanes > 0 else 2) * hidden, hidden])
 
     def forward(self, batch: Batch) -> Tensor:
         """``(B, D)`` embedding of the batch."""
@@ -252,19 +334,43 @@ class Encoder(nn.Module):
             neg = torch.finfo(neigh.dtype).min
             pooled = torch.where(present[..., None] > 0, neigh, torch.full_like(neigh, neg)).amax(dim=1)
             pooled = torch.where(present.amax(dim=1, keepdim=True) > 0, pooled, torch.zeros_like(pooled))
-        fused: Tensor = self.fuse(torch.cat([target, pooled], dim=-1))
+        parts = [target, pooled]
+        if self.lane_encoder is not None:
+            if batch.lanes is None or batch.lane_mask is None:
+                lanes = hist.new_zeros(b, self.lanes, self.lane_points, 2)
+                lane_mask = hist.new_zeros(b, self.lanes)
+            else:
+                lanes, lane_mask = batch.lanes, batch.lane_mask
+                if tuple(lanes.shape[1:]) != (self.lanes, self.lane_points, 2):
+                    raise ValueError(
+                        f"batch.lanes: expected (B, {self.lanes}, {self.lane_points}, 2), "
+                        f"got {tuple(lanes.shape)}"
+                    )
+            parts.append(self.lane_encoder(lanes, lane_mask))
+        fused: Tensor = self.fuse(torch.cat(parts, dim=-1))
         return fused
 
 
 class PredictorNetwork(nn.Module):
     """Encoder + head for one :class:`ModelConfig`."""
 
-    def __init__(self, config: ModelConfig) -> None:
+    def __init__(self, config: ModelConfig, anchors: np.ndarray | None = None) -> None:
+        """Build the network; ``anchors (M, F, 2)`` m (k-means offsets) when ``config.anchors`` is
+        "kmeans" (zeros if None: a checkpoint's state dict then carries the real values)."""
         super().__init__()
         self.config = config
-        self.encoder = Encoder(config.encoder, config.history_steps, config.hidden)
+        self.encoder = Encoder(
+            config.encoder, config.history_steps, config.hidden, config.lanes, config.lane_points
+        )
         knots = config.knots()
-        scales = config.loss == "nll"
+        scales = config.loss != "smooth_l1"
+        anchor_tensor = None
+        if config.anchors == "kmeans":
+            shape = (config.modes, config.future_steps, 2)
+            values = np.zeros(shape) if anchors is None else np.asarray(anchors, dtype=np.float64)
+            if values.shape != shape:
+                raise ValueError(f"anchors: expected shape {shape}, got {values.shape}")
+            anchor_tensor = torch.from_numpy(values).float()
         head: Head
         if config.head == "poly":
             head = PolynomialHead(
@@ -274,13 +380,23 @@ class PredictorNetwork(nn.Module):
                 config.horizon_s,
                 config.degree,
                 config.scale_degree if scales else None,
+                anchors=anchor_tensor,
+                scale_floor=SCALE_FLOOR if config.scale_lift else None,
             )
         elif config.head == "wp":
             head = WaypointHead(
-                config.hidden, config.modes, config.components, config.horizon_s, knots, scales
+                config.hidden,
+                config.modes,
+                config.components,
+                config.horizon_s,
+                knots,
+                scales,
+                anchors=anchor_tensor,
             )
         else:
             head = KinematicHead(config.hidden, config.modes, config.horizon_s, knots, config.km_penalty)
+        if config.classifier_hidden > 0:
+            head.use_classifier(config.hidden, config.classifier_hidden)
         self.head = head
 
     def forward(self, batch: Batch, times: Tensor) -> HeadOutput:

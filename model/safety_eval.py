@@ -274,7 +274,9 @@ def _run(args: argparse.Namespace) -> int:
             poly = truth_pred
             cv = truth_pred
         else:
-            poly, _ = predict_snapshot(snap, predictor)
+            lane_map = maps.get(scene)
+            centre_lines = None if lane_map is None else [ll.centre for ll in lane_map]
+            poly, _ = predict_snapshot(snap, predictor, lanes=centre_lines)
             cv, _ = predict_snapshot(snap, None)
         methods: list[tuple[str, Any, dict[str, Any]]] = []
         for conf in CONFIDENCES:

@@ -16,8 +16,12 @@ history instant of the request, which becomes the response's ``prediction_time``
 relative to it); only those samples (and the one before) are read, so older ones cost their decoding
 only. A history that does not reach back ``history_s`` (1 s for the shipped model) before that instant, or
 ends more than 0.15 s before it, is a 422 at ``actors[i].times``; one that ends earlier is extrapolated
-along its last step (the yaw step the short way round). ``lanes`` (polylines, m) are accepted and
-validated but the shipped models do not use them (the training data carry no maps).
+along its last step (the yaw step the short way round). ``lanes``: lane centre lines (polylines, m, map
+frame, each in its direction of travel); a model with a lane encoder (the shipped vehicle model) reads
+the lines near each actor (:mod:`polycheck_model.lanes`), and ``warnings`` says when such a model got no
+lanes (it then predicts without lane context) or when lanes were sent but no model used them. Lane points
+summed over the polylines are budgeted by ``POLYCHECK_MODEL_MAX_LANE_POINTS`` (default 200,000; over it:
+413 at ``body.lanes``).
 
 Response: ``{"prediction_time", "horizon", "actors", "models", "timing_ms", "warnings"}`` where
 ``actors`` is exactly the ``actors`` list of ``POST /v1/check`` (polynomial modes over ``tau = t /
@@ -101,6 +105,8 @@ TIME_STEP_ROUNDING_S: Final = 1e-6
 DEFAULT_MAX_ACTORS: Final = 2000
 #: Default of ``POLYCHECK_MODEL_MAX_HISTORY_SAMPLES`` (see the module docstring).
 DEFAULT_MAX_HISTORY_SAMPLES: Final = 100_000
+#: Default of ``POLYCHECK_MODEL_MAX_LANE_POINTS`` (lane points summed over the polylines).
+DEFAULT_MAX_LANE_POINTS: Final = 200_000
 #: Bound of a ``log_scale`` coefficient in ``/v1/check`` (``polycheck_server.schema.LogScale``).
 MAX_LOG_SCALE: Final = 50.0
 
@@ -115,6 +121,7 @@ class ModelSettings(BaseSettings):
     threads: int = Field(1, ge=1, le=64)
     max_actors: int = Field(DEFAULT_MAX_ACTORS, ge=1, le=5000)
     max_history_samples: int = Field(DEFAULT_MAX_HISTORY_SAMPLES, ge=2)
+    max_lane_points: int = Field(DEFAULT_MAX_LANE_POINTS, ge=2)
 
     def pedestrian_path(self) -> Path | None:
         """Return the pedestrian checkpoint, or None (empty variable, or no shipped file)."""
@@ -281,12 +288,12 @@ def _validation_error(loc: tuple[str | int, ...], msg: str, kind: str) -> Reques
     return RequestValidationError([{"loc": ("body", *loc), "msg": msg, "type": kind}])
 
 
-def _budget_error(message: str) -> ApiError:
+def _budget_error(message: str, field: str = "actors") -> ApiError:
     return ApiError(
         413,
         "predict_budget_exceeded",
         message,
-        [{"loc": ["body", "actors"], "msg": message, "type": "predict_budget"}],
+        [{"loc": ["body", field], "msg": message, "type": "predict_budget"}],
     )
 
 
@@ -305,6 +312,13 @@ def check_budget(request: PredictRequest, settings: ModelSettings) -> None:
         raise _budget_error(
             f"{samples} history samples exceed the predict budget POLYCHECK_MODEL_MAX_HISTORY_SAMPLES = "
             f"{settings.max_history_samples}"
+        )
+    lane_points = sum(len(line) for line in request.lanes or ())
+    if lane_points > settings.max_lane_points:
+        raise _budget_error(
+            f"{lane_points} lane points exceed the predict budget POLYCHECK_MODEL_MAX_LANE_POINTS = "
+            f"{settings.max_lane_points}",
+            "lanes",
         )
 
 
@@ -418,6 +432,7 @@ def _predict(
     last = max(actor.times[-1] for actor in request.actors)
     histories = [_history(i, actor, last, window_s) for i, actor in enumerate(request.actors)]
     horizon = next(iter(predictors.values())).horizon_s if predictors else FALLBACK_HORIZON_S
+    lanes = [np.asarray(line, dtype=np.float64) for line in request.lanes] if request.lanes else None
     groups: dict[str, list[int]] = {}
     for i, h in enumerate(histories):
         groups.setdefault(h.agent_type if h.agent_type in predictors else "fallback", []).append(i)
@@ -432,7 +447,7 @@ def _predict(
                 label = "CV (no model for this type)"
             else:
                 # every actor of the request is a neighbour candidate (as in training); targets: this group
-                pred = predictors[kind].predict(histories, targets=members)
+                pred = predictors[kind].predict(histories, targets=members, lanes=lanes)
                 label = f"{predictors[kind].label} ({kind})"
         except HistoryError as exc:
             index = exc.index if kind != "fallback" else members[exc.index]
@@ -476,8 +491,17 @@ def _predict(
             labels[i] = label
     models = {actor.id: label for actor, label in zip(request.actors, labels, strict=True)}
     warnings = []
-    if request.lanes:
-        warnings.append("lanes were given but the loaded models do not use lane polylines")
+    used = [kind for kind in predictions if kind in predictors and predictors[kind].uses_lanes]
+    if request.lanes and not used:
+        warnings.append(
+            "lanes were given but the models that predicted these actors do not use lane polylines"
+        )
+    if not request.lanes and used:
+        warnings.append(
+            f"no lanes were given: the {', '.join(used)} model uses lane centre lines and predicted without "
+            "lane context (every lane slot empty), which it was not trained for; send the lanes near the "
+            "actors as polylines in their direction of travel"
+        )
     t3 = time.perf_counter()
     timing = {
         "queue": 1e3 * (t0 - enqueued),

@@ -11,7 +11,7 @@ makes the same choice per agent type.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 from polycheck_model.inference import ActorHistory, Predictor, constant_velocity_predictions
@@ -37,6 +37,7 @@ def predict_snapshot(
     *,
     types: Sequence[str] = ("vehicle",),
     ego_as_neighbour: bool = True,
+    lanes: Sequence[Any] | None = None,
 ) -> tuple[Predictions, dict[str, str]]:
     """Predictions for every actor of ``snapshot`` (ids kept) and the model that predicted each.
 
@@ -45,6 +46,7 @@ def predict_snapshot(
         predictor: the model (None: constant velocity for everyone).
         types: agent types the model predicts.
         ego_as_neighbour: give the model the ego's history as a neighbour (it is never predicted).
+        lanes: lane centre lines ``[(k, 2)]`` (map frame, m) for a model with a lane encoder, or None.
     """
     actors = list(snapshot.actors)
     if not actors:
@@ -63,7 +65,7 @@ def predict_snapshot(
     if modelled:
         assert predictor is not None
         neighbours = histories + ([_history(snapshot.ego)] if ego_as_neighbour and snapshot.ego else [])
-        pred = predictor.predict(neighbours, targets=modelled)
+        pred = predictor.predict(neighbours, targets=modelled, lanes=lanes)
         for j, i in enumerate(modelled):
             per_actor[i] = (pred, j)
             models[actors[i].id] = f"{predictor.label} ({actors[i].agent_type})"

@@ -72,3 +72,25 @@ def tiny_checkpoint(tmp_path_factory: pytest.TempPathFactory, tiny_windows: dict
     path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
     save_checkpoint(path, result.network, {"note": "tiny test model"})
     return path
+
+
+@pytest.fixture(scope="session")
+def tiny_lane_checkpoint(tmp_path_factory: pytest.TempPathFactory, tiny_windows: dict[str, Windows]) -> Path:
+    """A P2 model with a lane encoder (4 slots of 6 points), trained 2 epochs on the tiny windows + lanes."""
+    from polycheck_model.checkpoint import save_checkpoint
+    from polycheck_model.lanes import LANE_FILE, attach_lanes, read_lane_file
+    from polycheck_model.network import ModelConfig
+    from polycheck_model.training import TrainConfig, train
+
+    lines = read_lane_file(LANE_FILE)
+    sets = {k: attach_lanes(w, lines, 4, 6) for k, w in tiny_windows.items()}
+    result = train(
+        ModelConfig(hidden=16, modes=3, lanes=4, lane_points=6),
+        sets["train"],
+        sets["val"],
+        TrainConfig(epochs=2, batch_size=64, patience=5),
+        progress=False,
+    )
+    path = tmp_path_factory.mktemp("ckpt") / "tiny_lanes.pt"
+    save_checkpoint(path, result.network, {"note": "tiny test model with lanes"})
+    return path

@@ -336,3 +336,30 @@ def test_every_openapi_reference_resolves(client: TestClient) -> None:
     assert "#/components/schemas/PredictRequest" in refs
     missing = sorted(r for r in refs if r.removeprefix("#/components/schemas/") not in components)
     assert missing == []
+
+
+def test_a_lane_model_reads_the_lanes_and_says_when_it_has_none(tiny_lane_checkpoint: Path) -> None:
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("POLYCHECK_MODEL_CHECKPOINT", str(tiny_lane_checkpoint))
+        mp.setenv("POLYCHECK_MODEL_PEDESTRIAN_CHECKPOINT", "")
+        mp.setenv("POLYCHECK_MODEL_MAX_LANE_POINTS", "50")
+        app = create_app(Settings(plugins="predict", warmup=False, request_timeout_s=300))
+        with TestClient(app) as lane_client:
+            deadline = time.monotonic() + 120
+            while lane_client.get("/readyz").status_code != 200:
+                assert time.monotonic() < deadline
+                time.sleep(0.05)
+            body = _request()
+            body["lanes"] = [[[-100.0, 3.5], [100.0, 3.5]], [[100.0, 0.0], [-100.0, 0.0]]]
+            with_lanes = _post(lane_client, "/v1/predict", body).json()
+            assert not any("lanes" in w for w in with_lanes["warnings"]), with_lanes["warnings"]
+            body.pop("lanes")
+            without = _post(lane_client, "/v1/predict", body).json()
+            assert any("no lanes were given" in w for w in without["warnings"])
+            a = np.array(with_lanes["actors"][0]["modes"][0]["mean"])
+            b = np.array(without["actors"][0]["modes"][0]["mean"])
+            assert np.abs(a - b).max() > 1e-6  # the lanes reach the network
+            body["lanes"] = [[[float(k), 0.0] for k in range(51)]]
+            over = _post(lane_client, "/v1/predict", body)
+            assert over.status_code == 413
+            assert over.json()["detail"][0]["loc"] == ["body", "lanes"]
