@@ -94,6 +94,9 @@ def summarise(metrics: WindowMetrics, track: NDArrayF64, n_boot: int = 1000) -> 
         if t <= horizon + 1e-9:
             _, _, error = reliability(metrics.pit[:, j])
             out[f"calibration_error_{t:g}s"] = error
+            if metrics.pit_path is not None:
+                _, _, error = reliability(metrics.pit_path[:, j])
+                out[f"calibration_error_path_{t:g}s"] = error
     return out
 
 

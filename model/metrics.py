@@ -7,6 +7,10 @@ Per window (all in the actor frame, times on the 0.1 s grid ``0..T``):
 - ``min_ade`` / ``min_fde``: ``(N,)`` m, over the modes (ADE over ``t > 0``, FDE at ``T``);
 - ``pit``: ``(N, len(CALIBRATION_TIMES))`` the mixture CDF of the cross-track (actor-frame y) truth, for
   reliability diagrams (a calibrated model has uniform PIT values);
+- ``pit_path``: the same on each mode's *path* cross-track axis, the normal of the mode's mean path at
+  that time (where a path turns, the actor frame's y is no longer across it): the truth's offset from the
+  mode's mean projected on that normal, under the distribution of ``n_x X + n_y Y`` for the mode's
+  independent Laplace X, Y (:func:`projected_laplace_cdf`);
 - ``realism``: ``(N, 4)`` max and min longitudinal acceleration, max |lateral acceleration| (m/s²) and
   max lateral speed (m/s) of the most probable mode, by 0.1 s finite differences (paper Fig. 3).
 
@@ -42,15 +46,16 @@ class WindowMetrics:
     min_fde: NDArrayF64
     pit: NDArrayF64
     realism: NDArrayF64
+    pit_path: NDArrayF64 | None = None
 
     def to_arrays(self) -> dict[str, NDArrayF64]:
         """Return the fields as a dict of arrays (for ``np.savez``)."""
-        return {k: np.asarray(getattr(self, k)) for k in self.__dataclass_fields__}
+        return {k: np.asarray(getattr(self, k)) for k in self.__dataclass_fields__ if getattr(self, k) is not None}
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, NDArrayF64]) -> WindowMetrics:
-        """Inverse of :meth:`to_arrays`."""
-        return cls(**{k: np.asarray(arrays[k]) for k in cls.__dataclass_fields__})
+        """Inverse of :meth:`to_arrays` (files written before ``pit_path`` existed load without it)."""
+        return cls(**{k: np.asarray(arrays[k]) for k in cls.__dataclass_fields__ if k in arrays})
 
     def at(self, name: str, t: float) -> NDArrayF64:
         """``(N,)`` column of ``de`` or ``dtheta`` at ``t`` seconds (must be on the grid)."""
@@ -106,6 +111,43 @@ def laplace_cdf(y: NDArrayF64, mean: NDArrayF64, scale: NDArrayF64) -> NDArrayF6
     return np.asarray(np.where(z < 0, 0.5 * np.exp(np.minimum(z, 0)), 1.0 - 0.5 * np.exp(-np.maximum(z, 0))))
 
 
+def projected_laplace_cdf(z: NDArrayF64, a: NDArrayF64, b: NDArrayF64) -> NDArrayF64:
+    """CDF at ``z`` of ``X + Y`` for independent X ~ Laplace(0, a), Y ~ Laplace(0, b), elementwise (``a``,
+    ``b >= 0``: the projected scales ``|n_x| b_x``, ``|n_y| b_y`` of ``n_x X' + n_y Y'``).
+
+    ``P(Z > z) = (a^2 e^{-z/a} - b^2 e^{-z/b}) / (2 (a^2 - b^2))`` for ``z >= 0`` (symmetric), and
+    ``e^{-z/a} (1 + z / (2a)) / 2`` when ``a = b`` (used within a relative 1e-4, where the first form
+    cancels); a zero scale leaves the other Laplace.
+    """
+    z = np.asarray(z, dtype=np.float64)
+    a = np.maximum(np.asarray(a, dtype=np.float64), 1e-300)
+    b = np.maximum(np.asarray(b, dtype=np.float64), 1e-300)
+    hi, lo = np.maximum(a, b), np.minimum(a, b)
+    x = np.abs(z)
+    close = (hi - lo) <= 1e-4 * hi
+    m = 0.5 * (hi + lo)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        same = 0.5 * np.exp(-x / m) * (1.0 + x / (2.0 * m))
+        r = lo / hi
+        # divided through by hi^2 so that tiny scales do not underflow: (e^{-x/hi} - r^2 e^{-x/lo}) / (2 (1 - r^2))
+        differ = (np.exp(-x / hi) - r**2 * np.exp(-x / lo)) / (2.0 * (1.0 - r**2))
+    tail = np.where(close, same, differ)
+    tail = np.clip(np.nan_to_num(tail, nan=0.0), 0.0, 0.5)
+    return np.asarray(np.where(z >= 0, 1.0 - tail, tail))
+
+
+def path_normals(mean_xy: NDArrayF64) -> NDArrayF64:
+    """``(..., n, 2)`` unit normals (left of travel) of mean paths ``(..., n, 2)`` on a time grid; where a path
+    has not moved 1 cm between neighbouring samples, the actor frame's y axis ``(0, 1)``."""
+    d = np.gradient(mean_xy, axis=-2)
+    norm = np.hypot(d[..., 0], d[..., 1])
+    moving = norm > 1e-2
+    safe = np.where(moving, norm, 1.0)
+    nx = np.where(moving, -d[..., 1] / safe, 0.0)
+    ny = np.where(moving, d[..., 0] / safe, 1.0)
+    return np.stack([nx, ny], axis=-1)
+
+
 def window_metrics(
     mean: NDArrayF64,
     scale: NDArrayF64,
@@ -143,11 +185,19 @@ def window_metrics(
         pred_heading = None
     cols = [int(np.argmin(np.abs(times - t))) for t in CALIBRATION_TIMES if t <= times[-1] + 1e-9]
     pit = np.full((n_windows, len(CALIBRATION_TIMES)), np.nan)
+    pit_path = np.full((n_windows, len(CALIBRATION_TIMES)), np.nan)
+    normals = path_normals(mean[..., :2])  # (N, M, n, 2)
     for j, c in enumerate(cols):
         cdf = laplace_cdf(future[:, None, c, 1], mean[:, :, c, 1], scale[:, :, c, 1])  # (N, M)
         pit[:, j] = (prob * cdf).sum(axis=1) / prob.sum(axis=1)
+        nrm = normals[:, :, c]
+        offset = ((future[:, None, c, :2] - mean[:, :, c, :2]) * nrm).sum(axis=-1)
+        cdf_path = projected_laplace_cdf(
+            offset, np.abs(nrm[..., 0]) * scale[:, :, c, 0], np.abs(nrm[..., 1]) * scale[:, :, c, 1]
+        )
+        pit_path[:, j] = (prob * cdf_path).sum(axis=1) / prob.sum(axis=1)
     realism = realism_stats(best[..., :2], pred_heading)
-    return WindowMetrics(times, de, dtheta, min_ade, min_fde, pit, realism)
+    return WindowMetrics(times, de, dtheta, min_ade, min_fde, pit, realism, pit_path)
 
 
 def label_realism(future: NDArrayF64, heading: bool) -> NDArrayF64:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -189,3 +191,43 @@ def tiny_checkpoint_v2(tiny_windows: dict[str, Windows]) -> PredictorNetwork:
         TrainConfig(epochs=2, batch_size=64, patience=5),
         progress=False,
     ).network
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    a=st.floats(1e-3, 50.0),
+    ratio=st.sampled_from([1.0, 1.0 + 1e-6, 1.00005, 1.3, 4.0, 1e3, 1e6]),
+    z=st.floats(-100.0, 100.0),
+)
+def test_projected_laplace_cdf_matches_monte_carlo(a: float, ratio: float, z: float) -> None:
+    from polycheck_model.metrics import projected_laplace_cdf
+
+    b = a / ratio
+    rng = np.random.default_rng(0)
+    n = 200_000
+    sample = rng.laplace(0.0, a, n) + rng.laplace(0.0, b, n)
+    expected = float(np.mean(sample <= z))
+    got = float(projected_laplace_cdf(np.array(z), np.array(a), np.array(b)))
+    assert abs(got - expected) < 5e-3  # 200k samples: the Monte Carlo error is about 1e-3
+    single = 0.5 * math.exp(z / a) if z < 0 else 1 - 0.5 * math.exp(-z / a)
+    assert float(projected_laplace_cdf(np.array(z), np.array(a), np.array(0.0))) == pytest.approx(single, abs=1e-9)
+
+
+def test_path_pit_follows_a_turning_path() -> None:
+    """A mode that turns 90 degrees: at its end the path's cross-track axis is the actor frame's x."""
+    from polycheck_model.metrics import window_metrics
+
+    times = 0.1 * np.arange(41)
+    theta = np.linspace(0, np.pi / 2, 41)
+    mean = np.zeros((1, 1, 41, 4))
+    mean[0, 0, :, 0] = 10 * np.sin(theta)
+    mean[0, 0, :, 1] = 10 * (1 - np.cos(theta))
+    mean[0, 0, :, 3] = 1.0
+    scale = np.ones_like(mean)
+    scale[..., 0] = 0.1  # tight across the path at the end (x), wide along it (y)
+    future = mean[:, 0].copy()
+    future[0, -1, 0] += 0.3  # 0.3 m off the path, across it at t = 4 s: 3 scales out
+    m = window_metrics(mean, scale, np.ones((1, 1)), future, times, heading=True)
+    assert m.pit_path is not None
+    assert m.pit_path[0, -1] < 0.05  # far out across the path ...
+    assert 0.3 < m.pit[0, -1] < 0.7  # ... though on the actor frame's y it is central
