@@ -50,7 +50,9 @@ class WindowMetrics:
 
     def to_arrays(self) -> dict[str, NDArrayF64]:
         """Return the fields as a dict of arrays (for ``np.savez``)."""
-        return {k: np.asarray(getattr(self, k)) for k in self.__dataclass_fields__ if getattr(self, k) is not None}
+        return {
+            k: np.asarray(getattr(self, k)) for k in self.__dataclass_fields__ if getattr(self, k) is not None
+        }
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, NDArrayF64]) -> WindowMetrics:
@@ -129,7 +131,8 @@ def projected_laplace_cdf(z: NDArrayF64, a: NDArrayF64, b: NDArrayF64) -> NDArra
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         same = 0.5 * np.exp(-x / m) * (1.0 + x / (2.0 * m))
         r = lo / hi
-        # divided through by hi^2 so that tiny scales do not underflow: (e^{-x/hi} - r^2 e^{-x/lo}) / (2 (1 - r^2))
+        # divided through by hi^2, so that tiny scales do not underflow
+        # (the tail is (e^{-x/hi} - r^2 e^{-x/lo}) / (2 (1 - r^2)))
         differ = (np.exp(-x / hi) - r**2 * np.exp(-x / lo)) / (2.0 * (1.0 - r**2))
     tail = np.where(close, same, differ)
     tail = np.clip(np.nan_to_num(tail, nan=0.0), 0.0, 0.5)
@@ -137,8 +140,8 @@ def projected_laplace_cdf(z: NDArrayF64, a: NDArrayF64, b: NDArrayF64) -> NDArra
 
 
 def path_normals(mean_xy: NDArrayF64) -> NDArrayF64:
-    """``(..., n, 2)`` unit normals (left of travel) of mean paths ``(..., n, 2)`` on a time grid; where a path
-    has not moved 1 cm between neighbouring samples, the actor frame's y axis ``(0, 1)``."""
+    """``(..., n, 2)`` unit normals (left of travel) of mean paths ``(..., n, 2)`` on a time grid; where a
+    path has not moved 1 cm between neighbouring samples, the actor frame's y axis ``(0, 1)``."""
     d = np.gradient(mean_xy, axis=-2)
     norm = np.hypot(d[..., 0], d[..., 1])
     moving = norm > 1e-2

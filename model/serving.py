@@ -47,7 +47,9 @@ both limits (2000 actors inside one 40 m disc, 50 off-grid samples each, 7.8 MB 
 process and 0.8-2.1 s over HTTP. 5000 actors (limit raised) took 1.2-2.1 s: decoding and validating the
 4.2 MB body 70-350 ms, the model phase 0.3-0.65 s, building the response 0.5-1.1 s; about half of the
 whole is Python's garbage collector walking the ~300,000 objects of torch and the service (with
-``gc.freeze()`` after start-up the same request took 0.8-1.1 s). Before the grid neighbour search
+``gc.freeze()`` after start-up the same request took 0.8-1.1 s). Those figures are the v1 checkpoint's;
+the v2 checkpoint (lane encoder) predicts 2000 actors of 11 samples in 0.15-0.29 s in process, with or
+without 20 lane lines of 900 points each (3 repeats, torch 1 thread, the machine otherwise idle). Before the grid neighbour search
 (``polycheck_model.inference.nearest_neighbours``), 5000 actors took 5.8 s in process and 0.6 GB. Decoding
 itself is bounded by ``POLYCHECK_MAX_BODY_BYTES``: 8 MiB of samples (about 450,000) take 0.25-0.45 s to
 decode and validate, whatever the budget.
@@ -56,9 +58,10 @@ Settings (environment): ``POLYCHECK_MODEL_CHECKPOINT`` (vehicle model; default t
 ``model/checkpoints/default.pt``), ``POLYCHECK_MODEL_PEDESTRIAN_CHECKPOINT`` (default
 ``model/checkpoints/pedestrian.pt`` if it exists; empty disables), ``POLYCHECK_MODEL_THREADS`` (torch
 threads per forward pass, default 1), ``POLYCHECK_MODEL_MAX_ACTORS`` and
-``POLYCHECK_MODEL_MAX_HISTORY_SAMPLES`` (the budget above). Weights load on a background thread at
-start-up; ``/readyz`` names ``model_loaded`` until they are in, and ``/v1/predict`` answers 503 meanwhile.
-Inference runs on the service's bounded worker threads (admission control), never on the event loop.
+``POLYCHECK_MODEL_MAX_HISTORY_SAMPLES``, ``POLYCHECK_MODEL_MAX_LANE_POINTS`` (the budget above). Weights
+load on a background thread at start-up; ``/readyz`` names ``model_loaded`` until they are in, and
+``/v1/predict`` answers 503 meanwhile. Inference runs on the service's bounded worker threads (admission
+control), never on the event loop.
 """
 
 from __future__ import annotations

@@ -210,7 +210,9 @@ def test_projected_laplace_cdf_matches_monte_carlo(a: float, ratio: float, z: fl
     got = float(projected_laplace_cdf(np.array(z), np.array(a), np.array(b)))
     assert abs(got - expected) < 5e-3  # 200k samples: the Monte Carlo error is about 1e-3
     single = 0.5 * math.exp(z / a) if z < 0 else 1 - 0.5 * math.exp(-z / a)
-    assert float(projected_laplace_cdf(np.array(z), np.array(a), np.array(0.0))) == pytest.approx(single, abs=1e-9)
+    assert float(projected_laplace_cdf(np.array(z), np.array(a), np.array(0.0))) == pytest.approx(
+        single, abs=1e-9
+    )
 
 
 def test_path_pit_follows_a_turning_path() -> None:
