@@ -50,9 +50,9 @@ whole is Python's garbage collector walking the ~300,000 objects of torch and th
 ``gc.freeze()`` after start-up the same request took 0.8-1.1 s). Those figures are the v1 checkpoint's;
 the v2 checkpoint (lane encoder) predicts 2000 actors of 11 samples in 0.15-0.29 s in process, with or
 without 20 lane lines of 900 points each (3 repeats, torch 1 thread, the machine otherwise idle). Before
-the grid neighbour search (``polycheck_model.inference.nearest_neighbours``), 5000 actors took 5.8 s in process and 0.6 GB. Decoding
-itself is bounded by ``POLYCHECK_MAX_BODY_BYTES``: 8 MiB of samples (about 450,000) take 0.25-0.45 s to
-decode and validate, whatever the budget.
+the grid neighbour search (``polycheck_model.inference.nearest_neighbours``), 5000 actors took 5.8 s in
+process and 0.6 GB. Decoding itself is bounded by ``POLYCHECK_MAX_BODY_BYTES``: 8 MiB of samples (about
+450,000) take 0.25-0.45 s to decode and validate, whatever the budget.
 
 Settings (environment): ``POLYCHECK_MODEL_CHECKPOINT`` (vehicle model; default the shipped
 ``model/checkpoints/default.pt``), ``POLYCHECK_MODEL_PEDESTRIAN_CHECKPOINT`` (default
