@@ -69,13 +69,21 @@ class LaneIndex:
     """The polylines of one scene (or one request), flattened for nearest-point queries.
 
     Args:
-        polylines: ``[(k_i, 2)]`` map-frame points (m), each with at least 2 distinct points.
+        polylines: ``[(k_i, 2)]`` map-frame points (m); lines with fewer than 2 distinct points are
+            ignored.
+
+    Raises:
+        ValueError: a line that is not ``(k, 2)`` or holds a non-finite value (named by its index).
     """
 
     def __init__(self, polylines: Sequence[NDArrayF64]) -> None:
         lines = []
-        for line in polylines:
-            p = np.asarray(line, dtype=np.float64).reshape(-1, 2)
+        for i, line in enumerate(polylines):
+            p = np.asarray(line, dtype=np.float64)
+            if p.ndim != 2 or p.shape[1] != 2:
+                raise ValueError(f"lanes[{i}]: expected shape (k, 2) [x, y] in metres, got {p.shape}")
+            if not np.isfinite(p).all():
+                raise ValueError(f"lanes[{i}]: expected finite coordinates")
             keep = np.concatenate([[True], np.hypot(*np.diff(p, axis=0).T) > 1e-6]) if len(p) else p[:, 0] > 0
             p = p[keep]
             if p.shape[0] >= 2:

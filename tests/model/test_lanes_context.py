@@ -111,3 +111,10 @@ def test_vectorised_features_equal_the_reference(seed: int, n_lines: int, lanes:
         ref, ref_mask = index.features(origin, lanes, 7)
         assert fast_mask[n].tolist() == ref_mask.tolist()
         np.testing.assert_allclose(fast[n], ref, atol=2e-3)
+
+
+def test_bad_lanes_name_the_line() -> None:
+    with pytest.raises(ValueError, match=r"lanes\[1\]: expected shape \(k, 2\)"):
+        LaneIndex([np.zeros((3, 2)), np.zeros((4, 3))])
+    with pytest.raises(ValueError, match=r"lanes\[0\]: expected finite"):
+        LaneIndex([np.array([[0.0, 0.0], [np.nan, 1.0]])])
