@@ -22,6 +22,16 @@ def _times(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated seconds, e.g. 0,2,4") from None
 
 
+def _lane_file_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--lane-file",
+        type=Path,
+        default=None,
+        help="lane centre lines per scene, for a model with a lane encoder "
+        "(default: the shipped data/sample/ngsim_lanes.npz)",
+    )
+
+
 def _train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--data",
@@ -86,12 +96,7 @@ def _train_arguments(parser: argparse.ArgumentParser) -> None:
         help="lane slots of the lane encoder (default 8 for vehicles, 0 for pedestrians; 0: no lanes)",
     )
     parser.add_argument("--lane-points", type=int, default=10, help="points per lane slot")
-    parser.add_argument(
-        "--lane-file",
-        type=Path,
-        default=None,
-        help="lane centre lines per scene (default: the shipped data/sample/ngsim_lanes.npz)",
-    )
+    _lane_file_argument(parser)
     parser.add_argument(
         "--select", default="de", choices=("de", "loss"), help="keep the epoch with the lowest val DE or loss"
     )
@@ -204,13 +209,12 @@ def _train(args: argparse.Namespace) -> int:
             for k, v in parts.items()
         }
         if config.lanes > 0:
-            from polycheck_model.lanes import LANE_FILE, attach_lanes, read_lane_file
+            from polycheck_model.lanes import attach_lanes, read_scene_lanes
 
-            lines = read_lane_file(args.lane_file or LANE_FILE)
-            missing_maps = sorted(set(table.scene_ids) - set(lines))
+            source, lines, missing_maps = read_scene_lanes(args.lane_file, table.scene_ids)
             if missing_maps:
                 raise ValueError(
-                    f"--lane-file {args.lane_file or LANE_FILE}: no lanes for {len(missing_maps)} scene(s), "
+                    f"--lane-file {source}: no lanes for {len(missing_maps)} scene(s), "
                     f"e.g. {missing_maps[0]!r} (use --lanes 0 to train without lanes)"
                 )
             sets = {k: attach_lanes(w, lines, config.lanes, config.lane_points) for k, w in sets.items()}
@@ -264,12 +268,7 @@ def _evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--split", default="test", choices=("train", "val", "test", "all"))
     parser.add_argument("--splits", type=Path, default=None, help="split file (default: the committed list)")
     parser.add_argument("--bootstrap", type=int, default=1000, help="bootstrap replicates")
-    parser.add_argument(
-        "--lane-file",
-        type=Path,
-        default=None,
-        help="lanes for a model with a lane encoder (default: the shipped data/sample/ngsim_lanes.npz)",
-    )
+    _lane_file_argument(parser)
     parser.add_argument(
         "--no-lanes", action="store_true", help="evaluate a lane model without lanes (every slot empty)"
     )
@@ -315,13 +314,13 @@ def _evaluate(args: argparse.Namespace) -> int:
             groups,
         )
         if config.lanes > 0 and not args.no_lanes:
-            from polycheck_model.lanes import LANE_FILE, attach_lanes, read_lane_file
+            from polycheck_model.lanes import attach_lanes, read_scene_lanes
 
-            lines = read_lane_file(args.lane_file or LANE_FILE)
+            scenes = sorted({windows.keys[int(t)][0] for t in windows.track})
+            source, lines, missing_maps = read_scene_lanes(args.lane_file, scenes)
+            if scenes and len(missing_maps) == len(scenes):
+                raise ValueError(f"--lane-file {source}: no lanes for these scenes")
             windows = attach_lanes(windows, lines, config.lanes, config.lane_points)
-            covered = {windows.keys[int(t)][0] for t in windows.track} & set(lines)
-            if len(windows) and not covered:
-                raise ValueError(f"--lane-file {args.lane_file or LANE_FILE}: no lanes for these scenes")
     except (CheckpointError, ValueError, FileNotFoundError) as exc:
         print(f"polycheck evaluate: {exc}", file=sys.stderr)
         return 2

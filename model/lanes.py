@@ -263,6 +263,19 @@ def read_lane_file(path: Path = LANE_FILE) -> dict[str, list[NDArrayF64]]:
     return out
 
 
+def read_scene_lanes(
+    path: Path | None, scenes: Sequence[str]
+) -> tuple[Path, dict[str, list[NDArrayF64]], list[str]]:
+    """The lane file ``path`` (default :data:`LANE_FILE`), its lines and the ``scenes`` it has none for.
+
+    Raises:
+        FileNotFoundError, ValueError: see :func:`read_lane_file`.
+    """
+    source = LANE_FILE if path is None else Path(path)
+    lines = read_lane_file(source)
+    return source, lines, sorted(set(scenes) - set(lines))
+
+
 def scene_centerlines(scenario_dirs: Sequence[Path], scenes: Sequence[str]) -> dict[str, list[NDArrayF64]]:
     """Centre lines of each scene id (``"<location>/<name>"``) from ``<dir>/**/<name>_*.xml.gz`` (first file).
 
@@ -293,6 +306,7 @@ __all__ = [
     "attach_lanes",
     "lane_arrays",
     "read_lane_file",
+    "read_scene_lanes",
     "scene_centerlines",
     "write_lane_file",
 ]

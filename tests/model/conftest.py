@@ -55,42 +55,40 @@ def tiny_windows(tiny_table: TrackTable, sample_table: TrackTable) -> dict[str, 
     return {k: make_windows(v, WindowConfig(horizon_s=4.0), "vehicle") for k, v in parts.items()}
 
 
-@pytest.fixture(scope="session")
-def tiny_checkpoint(tmp_path_factory: pytest.TempPathFactory, tiny_windows: dict[str, Windows]) -> Path:
-    """A P2 model (6 modes, 4 s) trained for 2 epochs on the tiny windows."""
+def _tiny_model(
+    factory: pytest.TempPathFactory, config: object, sets: dict[str, Windows], name: str, note: str
+) -> Path:
+    """Train ``config`` for 2 epochs on ``sets`` and save it as ``name`` in a fresh temporary folder."""
     from polycheck_model.checkpoint import save_checkpoint
-    from polycheck_model.network import ModelConfig
     from polycheck_model.training import TrainConfig, train
 
     result = train(
-        ModelConfig(hidden=32),
-        tiny_windows["train"],
-        tiny_windows["val"],
-        TrainConfig(epochs=2, batch_size=64, patience=5),
-        progress=False,
-    )
-    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
-    save_checkpoint(path, result.network, {"note": "tiny test model"})
-    return path
-
-
-@pytest.fixture(scope="session")
-def tiny_lane_checkpoint(tmp_path_factory: pytest.TempPathFactory, tiny_windows: dict[str, Windows]) -> Path:
-    """A P2 model with a lane encoder (4 slots of 6 points), trained 2 epochs on the tiny windows + lanes."""
-    from polycheck_model.checkpoint import save_checkpoint
-    from polycheck_model.lanes import LANE_FILE, attach_lanes, read_lane_file
-    from polycheck_model.network import ModelConfig
-    from polycheck_model.training import TrainConfig, train
-
-    lines = read_lane_file(LANE_FILE)
-    sets = {k: attach_lanes(w, lines, 4, 6) for k, w in tiny_windows.items()}
-    result = train(
-        ModelConfig(hidden=16, modes=3, lanes=4, lane_points=6),
+        config,  # type: ignore[arg-type]
         sets["train"],
         sets["val"],
         TrainConfig(epochs=2, batch_size=64, patience=5),
         progress=False,
     )
-    path = tmp_path_factory.mktemp("ckpt") / "tiny_lanes.pt"
-    save_checkpoint(path, result.network, {"note": "tiny test model with lanes"})
+    path = factory.mktemp("ckpt") / name
+    save_checkpoint(path, result.network, {"note": note})
     return path
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoint(tmp_path_factory: pytest.TempPathFactory, tiny_windows: dict[str, Windows]) -> Path:
+    """A P2 model (6 modes, 4 s) trained for 2 epochs on the tiny windows."""
+    from polycheck_model.network import ModelConfig
+
+    return _tiny_model(tmp_path_factory, ModelConfig(hidden=32), tiny_windows, "tiny.pt", "tiny test model")
+
+
+@pytest.fixture(scope="session")
+def tiny_lane_checkpoint(tmp_path_factory: pytest.TempPathFactory, tiny_windows: dict[str, Windows]) -> Path:
+    """A P2 model with a lane encoder (4 slots of 6 points), trained 2 epochs on the tiny windows + lanes."""
+    from polycheck_model.lanes import LANE_FILE, attach_lanes, read_lane_file
+    from polycheck_model.network import ModelConfig
+
+    lines = read_lane_file(LANE_FILE)
+    sets = {k: attach_lanes(w, lines, 4, 6) for k, w in tiny_windows.items()}
+    config = ModelConfig(hidden=16, modes=3, lanes=4, lane_points=6)
+    return _tiny_model(tmp_path_factory, config, sets, "tiny_lanes.pt", "tiny test model with lanes")
