@@ -35,6 +35,8 @@ LANE_BACK_M: Final = 20.0
 LANE_AHEAD_M: Final = 80.0
 """Arc length kept ahead of it (m): 4 s at 20 m/s."""
 _FORMAT: Final = "polycheck-lanes/1"
+PAIR_BUDGET: Final = 1 << 20
+"""(actor, segment) pairs :meth:`LaneIndex.features_many` evaluates at once (about 60 MB of temporaries)."""
 SIMPLIFY_TOLERANCE_M: Final = 0.02
 """Lines are simplified (Ramer-Douglas-Peucker) to within this (m): a map that sends a straight lane as a
 point every metre costs its two ends, not hundreds of segments per actor."""
@@ -118,33 +120,57 @@ class LaneIndex:
         return len(self.lines)
 
     def features_many(
-        self, origins: NDArrayF64, lanes: int, points: int, chunk: int = 1024
+        self, origins: NDArrayF64, lanes: int, points: int, chunk: int = 256
     ) -> tuple[NDArrayF32, np.ndarray]:
         """``(N, lanes, points, 2)`` and ``(N, lanes)``: :meth:`features` for ``origins (N, 3)``, vectorised
-        (the same values: the tests hold the two together)."""
+        (the same values: the tests hold the two together).
+
+        Actors are taken in spatially sorted chunks, and each chunk only meets the segments within
+        :data:`LANE_RADIUS_M` of its bounding box (a line farther than that from an actor is never its lane),
+        at most :data:`PAIR_BUDGET` (actor, segment) pairs at a time: time and memory follow the segments
+        near the actors, not actors x every segment of the map.
+        """
         o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
         out = np.zeros((o.shape[0], lanes, points, 2), dtype=np.float32)
         mask = np.zeros((o.shape[0], lanes), dtype=bool)
-        if not len(self.lines) or lanes == 0:
+        if not len(self.lines) or lanes == 0 or o.shape[0] == 0:
             return out, mask
-        n_seg = self.seg_start.shape[0]
-        for a in range(0, o.shape[0], chunk):
-            oc = o[a : a + chunk]
-            rel = oc[:, None, :2] - self.seg_start[None]  # (n, S, 2)
-            u = np.clip((rel * self.seg_step[None]).sum(axis=2) / self.seg_len2[None], 0.0, 1.0)
-            gap = rel - u[..., None] * self.seg_step[None]
-            d2 = (gap**2).sum(axis=2)  # (n, S)
-            best = np.minimum.reduceat(d2, self.seg_offsets[:-1], axis=1)  # (n, lines)
-            first = np.where(d2 == best[:, self.seg_line], np.arange(n_seg)[None], n_seg)
-            k_best = np.minimum.reduceat(first, self.seg_offsets[:-1], axis=1)  # (n, lines) segment index
-            order = np.argsort(best, axis=1, kind="stable")[:, :lanes]  # (n, L') nearest lines first
-            take = min(lanes, order.shape[1])
+        seg_lo = np.minimum(self.seg_start, self.seg_start + self.seg_step)
+        seg_hi = np.maximum(self.seg_start, self.seg_start + self.seg_step)
+        cell = np.floor(o[:, :2] / (2.0 * LANE_RADIUS_M))
+        by_cell = np.lexsort((cell[:, 1], cell[:, 0]))
+        todo = [by_cell[a : a + chunk] for a in range(0, by_cell.size, chunk)]
+        while todo:
+            idx = todo.pop()
+            oc = o[idx]
+            box_lo = oc[:, :2].min(axis=0) - LANE_RADIUS_M
+            box_hi = oc[:, :2].max(axis=0) + LANE_RADIUS_M
+            sel = np.flatnonzero(((seg_hi >= box_lo) & (seg_lo <= box_hi)).all(axis=1))
+            if sel.size == 0:
+                continue
+            if idx.size > 1 and idx.size * sel.size > PAIR_BUDGET:
+                todo += [idx[: idx.size // 2], idx[idx.size // 2 :]]
+                continue
+            line_of = self.seg_line[sel]
+            starts = np.concatenate([[0], np.flatnonzero(np.diff(line_of)) + 1])
+            present = line_of[starts]  # the lines met, in increasing order
+            column_group = np.repeat(np.arange(starts.size), np.diff(np.append(starts, sel.size)))
+            rel = oc[:, None, :2] - self.seg_start[sel][None]  # (n, S', 2)
+            step = self.seg_step[sel][None]
+            u = np.clip((rel * step).sum(axis=2) / self.seg_len2[sel][None], 0.0, 1.0)
+            gap = rel - u[..., None] * step
+            d2 = (gap**2).sum(axis=2)  # (n, S')
+            best = np.minimum.reduceat(d2, starts, axis=1)  # (n, lines met)
+            first = np.where(d2 == best[:, column_group], np.arange(sel.size)[None], sel.size)
+            k_local = np.minimum.reduceat(first, starts, axis=1)  # (n, lines met) segment column
+            order = np.argsort(best, axis=1, kind="stable")[:, :lanes]  # nearest lines first, ties by id
+            take = order.shape[1]
             rows = np.arange(oc.shape[0])[:, None]
-            d_sel = best[rows, order]
-            ok = d_sel <= LANE_RADIUS_M**2
-            line = order
-            k = k_best[rows, line]
-            s_near = self.seg_arc[k] + u[rows, k] * np.sqrt(self.seg_len2[k])
+            ok = best[rows, order] <= LANE_RADIUS_M**2
+            line = present[order]
+            kl = k_local[rows, order]
+            k = sel[kl]
+            s_near = self.seg_arc[k] + u[rows, kl] * np.sqrt(self.seg_len2[k])
             lo = np.maximum(0.0, s_near - LANE_BACK_M)
             hi = np.minimum(self.line_length[line], s_near + LANE_AHEAD_M)
             frac = np.linspace(0.0, 1.0, points)
@@ -154,11 +180,9 @@ class LaneIndex:
             py = np.interp(g, self.global_arc, self.global_xy[:, 1]) - oc[:, 1, None, None]
             c = np.cos(oc[:, 2])[:, None, None]
             sn = np.sin(oc[:, 2])[:, None, None]
-            fx = np.where(ok[..., None], c * px + sn * py, 0.0)
-            fy = np.where(ok[..., None], -sn * px + c * py, 0.0)
-            out[a : a + chunk, :take, :, 0] = fx
-            out[a : a + chunk, :take, :, 1] = fy
-            mask[a : a + chunk, :take] = ok
+            out[idx, :take, :, 0] = np.where(ok[..., None], c * px + sn * py, 0.0)
+            out[idx, :take, :, 1] = np.where(ok[..., None], -sn * px + c * py, 0.0)
+            mask[idx, :take] = ok
         return out, mask
 
     def features(self, origin: NDArrayF64, lanes: int, points: int) -> tuple[NDArrayF32, np.ndarray]:

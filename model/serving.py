@@ -20,8 +20,8 @@ along its last step (the yaw step the short way round). ``lanes``: lane centre l
 frame, each in its direction of travel); a model with a lane encoder (the shipped vehicle model) reads
 the lines near each actor (:mod:`polycheck_model.lanes`), and ``warnings`` says when such a model got no
 lanes (it then predicts without lane context) or when lanes were sent but no model used them. Lane points
-summed over the polylines are budgeted by ``POLYCHECK_MODEL_MAX_LANE_POINTS`` (default 200,000; over it:
-413 at ``body.lanes``).
+summed over the polylines are budgeted by ``POLYCHECK_MODEL_MAX_LANE_POINTS`` (default 50,000) and actors
+x lane points by ``POLYCHECK_MODEL_MAX_LANE_WORK`` (default 2e7); over either: 413 at ``body.lanes``.
 
 Response: ``{"prediction_time", "horizon", "actors", "models", "timing_ms", "warnings"}`` where
 ``actors`` is exactly the ``actors`` list of ``POST /v1/check`` (polynomial modes over ``tau = t /
@@ -58,7 +58,8 @@ Settings (environment): ``POLYCHECK_MODEL_CHECKPOINT`` (vehicle model; default t
 ``model/checkpoints/default.pt``), ``POLYCHECK_MODEL_PEDESTRIAN_CHECKPOINT`` (default
 ``model/checkpoints/pedestrian.pt`` if it exists; empty disables), ``POLYCHECK_MODEL_THREADS`` (torch
 threads per forward pass, default 1), ``POLYCHECK_MODEL_MAX_ACTORS`` and
-``POLYCHECK_MODEL_MAX_HISTORY_SAMPLES``, ``POLYCHECK_MODEL_MAX_LANE_POINTS`` (the budget above). Weights
+``POLYCHECK_MODEL_MAX_HISTORY_SAMPLES``, ``POLYCHECK_MODEL_MAX_LANE_POINTS``,
+``POLYCHECK_MODEL_MAX_LANE_WORK`` (the budget above). Weights
 load on a background thread at start-up; ``/readyz`` names ``model_loaded`` until they are in, and
 ``/v1/predict`` answers 503 meanwhile. Inference runs on the service's bounded worker threads (admission
 control), never on the event loop.
@@ -108,8 +109,12 @@ TIME_STEP_ROUNDING_S: Final = 1e-6
 DEFAULT_MAX_ACTORS: Final = 2000
 #: Default of ``POLYCHECK_MODEL_MAX_HISTORY_SAMPLES`` (see the module docstring).
 DEFAULT_MAX_HISTORY_SAMPLES: Final = 100_000
-#: Default of ``POLYCHECK_MODEL_MAX_LANE_POINTS`` (lane points summed over the polylines).
-DEFAULT_MAX_LANE_POINTS: Final = 200_000
+#: Default of ``POLYCHECK_MODEL_MAX_LANE_POINTS`` (lane points summed over the polylines): a tangle of
+#: 50,000 points costs about 0.5 s to index (simplification keeps what it cannot straighten).
+DEFAULT_MAX_LANE_POINTS: Final = 50_000
+#: Default of ``POLYCHECK_MODEL_MAX_LANE_WORK`` (actors x lane points): when every lane point is near every
+#: actor the lane features cost one (actor, segment) pair each, about 5e7 pairs/s here, so 0.4 s at the limit.
+DEFAULT_MAX_LANE_WORK: Final = 20_000_000
 #: Bound of a ``log_scale`` coefficient in ``/v1/check`` (``polycheck_server.schema.LogScale``).
 MAX_LOG_SCALE: Final = 50.0
 
@@ -125,6 +130,7 @@ class ModelSettings(BaseSettings):
     max_actors: int = Field(DEFAULT_MAX_ACTORS, ge=1, le=5000)
     max_history_samples: int = Field(DEFAULT_MAX_HISTORY_SAMPLES, ge=2)
     max_lane_points: int = Field(DEFAULT_MAX_LANE_POINTS, ge=2)
+    max_lane_work: int = Field(DEFAULT_MAX_LANE_WORK, ge=2)
 
     def pedestrian_path(self) -> Path | None:
         """Return the pedestrian checkpoint, or None (empty variable, or no shipped file)."""
@@ -321,6 +327,12 @@ def check_budget(request: PredictRequest, settings: ModelSettings) -> None:
         raise _budget_error(
             f"{lane_points} lane points exceed the predict budget POLYCHECK_MODEL_MAX_LANE_POINTS = "
             f"{settings.max_lane_points}",
+            "lanes",
+        )
+    if lane_points * n_actors > settings.max_lane_work:
+        raise _budget_error(
+            f"{n_actors} actors x {lane_points} lane points exceed the predict budget "
+            f"POLYCHECK_MODEL_MAX_LANE_WORK = {settings.max_lane_work}",
             "lanes",
         )
 

@@ -107,6 +107,9 @@ def test_vectorised_features_equal_the_reference(seed: int, n_lines: int, lanes:
     index = LaneIndex(lines)
     origins = np.column_stack([rng.uniform(-60, 60, (9, 2)), rng.uniform(-np.pi, np.pi, 9)])
     fast, fast_mask = index.features_many(origins, lanes, 7, chunk=4)
+    whole, whole_mask = index.features_many(origins, lanes, 7)  # one chunk
+    np.testing.assert_array_equal(whole_mask, fast_mask)
+    np.testing.assert_allclose(whole, fast, atol=1e-9)
     for n, origin in enumerate(origins):
         ref, ref_mask = index.features(origin, lanes, 7)
         assert fast_mask[n].tolist() == ref_mask.tolist()
@@ -118,3 +121,22 @@ def test_bad_lanes_name_the_line() -> None:
         LaneIndex([np.zeros((3, 2)), np.zeros((4, 3))])
     with pytest.raises(ValueError, match=r"lanes\[0\]: expected finite"):
         LaneIndex([np.array([[0.0, 0.0], [np.nan, 1.0]])])
+
+
+def test_a_lane_tangle_at_the_service_limits_is_bounded() -> None:
+    """The worst lanes /v1/predict admits (50,000 points of a random walk, all near every actor, at the
+    work limit actors x points = 2e7) are indexed and featurised in bounded time and memory."""
+    from polycheck_model.serving import DEFAULT_MAX_LANE_POINTS, DEFAULT_MAX_LANE_WORK
+
+    from polycheck.testing.bounds import bounded
+
+    rng = np.random.default_rng(0)
+    walk = np.cumsum(rng.normal(0.0, 1.0, (DEFAULT_MAX_LANE_POINTS, 2)), axis=0)
+    n = DEFAULT_MAX_LANE_WORK // DEFAULT_MAX_LANE_POINTS
+    origins = np.column_stack([walk[rng.integers(0, len(walk), n)], rng.uniform(-3, 3, n)])
+
+    def run() -> tuple[np.ndarray, np.ndarray]:
+        return LaneIndex([walk]).features_many(origins, 8, 10)
+
+    feats, mask = bounded(run, 60.0)
+    assert mask[:, 0].all() and np.isfinite(feats).all()

@@ -343,6 +343,7 @@ def test_a_lane_model_reads_the_lanes_and_says_when_it_has_none(tiny_lane_checkp
         mp.setenv("POLYCHECK_MODEL_CHECKPOINT", str(tiny_lane_checkpoint))
         mp.setenv("POLYCHECK_MODEL_PEDESTRIAN_CHECKPOINT", "")
         mp.setenv("POLYCHECK_MODEL_MAX_LANE_POINTS", "50")
+        mp.setenv("POLYCHECK_MODEL_MAX_LANE_WORK", "100")
         app = create_app(Settings(plugins="predict", warmup=False, request_timeout_s=300))
         with TestClient(app) as lane_client:
             deadline = time.monotonic() + 120
@@ -359,7 +360,8 @@ def test_a_lane_model_reads_the_lanes_and_says_when_it_has_none(tiny_lane_checkp
             a = np.array(with_lanes["actors"][0]["modes"][0]["mean"])
             b = np.array(without["actors"][0]["modes"][0]["mean"])
             assert np.abs(a - b).max() > 1e-6  # the lanes reach the network
-            body["lanes"] = [[[float(k), 0.0] for k in range(51)]]
-            over = _post(lane_client, "/v1/predict", body)
-            assert over.status_code == 413
-            assert over.json()["detail"][0]["loc"] == ["body", "lanes"]
+            for count, term in ((51, "MAX_LANE_POINTS"), (26, "MAX_LANE_WORK")):  # 4 actors x 26 > 100
+                body["lanes"] = [[[float(k), 0.0] for k in range(count)]]
+                over = _post(lane_client, "/v1/predict", body)
+                assert over.status_code == 413 and term in over.json()["message"]
+                assert over.json()["detail"][0]["loc"] == ["body", "lanes"]
