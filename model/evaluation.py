@@ -68,10 +68,13 @@ def evaluate_baseline(name: str, windows: Windows, horizon_s: float, heading: bo
 
 
 def window_extras(windows: Windows, horizon_s: float, heading: bool) -> dict[str, NDArrayF64]:
-    """Arrays stored beside the metrics: track cluster, speed at t0, label realism (for the figures)."""
+    """Arrays stored beside the metrics: track and scene clusters, speed at t0, label realism (figures)."""
     times = evaluation_times(horizon_s)
+    names = [windows.keys[int(t)][0] for t in windows.track]
+    _, scene = np.unique(np.asarray(names, dtype=str), return_inverse=True)
     return {
         "track": windows.track.astype(np.float64),
+        "scene": scene.astype(np.float64).reshape(-1),
         "speed0": windows.speed0(),
         "label_realism": label_realism(windows.future[:, : times.size].astype(np.float64), heading),
         "label_travel": np.hypot(*windows.future[:, times.size - 1, :2].T.astype(np.float64)),

@@ -7,15 +7,22 @@ those files only.
 
 - ``table1``: 4 s, supervision every 0.1 s, 6 modes — vehicles WP / P1 / P2 / P3 / KM and CV / CA / CTR;
   pedestrians WP / P1–P3 (DE only). No bicyclist model (7 SinD tracks reach 5 s).
-- ``table2``: 8 s vehicles WP / P1..P4, with the window counts.
+- ``table2``: 8 s vehicles WP / P1..P4, with the window counts. The committed test scenes hold no track of
+  9 s (1 s history + 8 s), so this table has its own protocol: it is **tested on the validation scenes**
+  (never seen in training or selection) and selects on a held-out 20 % of the training scene groups
+  that hold such a track.
 - ``table3``: single mode, smooth-L1, WP vs P2.
 - ``table4``: supervision at 0, 2, 4 s only, WP (linear in between) vs P2, at 1–4 s, actors faster than
   0.2 m/s at t0.
 - ``figure5``: calibration of the cross-track scale at 0, 2, 4 s for WP(b), P2 with P0(b), P1(b), P2(b).
 - ``figure6``: physical realism (non-static vehicles) of labels, WP, P2, P3, KM; Wasserstein-1 to labels.
 
-Every number comes with a 95 % bootstrap interval over test tracks (per-window values averaged over the
-seeds, tracks resampled) and the seed spread (standard deviation of the per-seed means).
+Every number comes with two 95 % bootstrap intervals, one resampling test tracks and one resampling test
+*scenes* (per-window values averaged over the seeds; the test split is 6 scenes, so the scene interval is the
+honest one for "would this hold on another recording"), and the seed spread (standard deviation of the
+per-seed means).
+- Table I also has the shipped recipe's row, ``P2 + lanes + mirror``: P2 with the lane encoder, mirror
+  augmentation and lane dropout 0.2 (``polycheck train --mirror``), under this page's epoch budget.
 """
 
 from __future__ import annotations
@@ -54,7 +61,7 @@ from polycheck_model.metrics import (
 from polycheck_model.network import ModelConfig
 from polycheck_model.training import TrainConfig
 
-from polycheck.splits import scene_groups
+from polycheck.splits import make_splits, scene_groups
 
 REPO_ROOT: Final = Path(__file__).resolve().parent.parent
 DEFAULT_VEHICLES: Final = REPO_ROOT / "data" / "sample" / "ngsim_tracks.csv.gz"
@@ -67,6 +74,8 @@ TRAIN_STRIDE_S: Final = 0.1
 #: Weight moving-average decay of every run (the v2 recipe; the shipped model uses the same).
 EMA: Final = 0.999
 SPARSE_MIN_SPEED: Final = 0.2
+#: Fewer scenes than this get no scene interval: a bootstrap over 2-4 clusters says nothing.
+MIN_SCENES: Final = 5
 
 #: The paper's numbers (PAPER.md), for the side-by-side tables.
 PAPER: Final[dict[str, Any]] = {
@@ -147,6 +156,7 @@ class RunSpec:
     data: str
     model: ModelConfig
     label: str
+    train: dict[str, Any] = field(default_factory=dict)
 
 
 def _vehicle(**kw: Any) -> ModelConfig:
@@ -164,6 +174,15 @@ def run_specs() -> dict[str, list[RunSpec]]:
         RunSpec(f"t1_vehicle_P{d}", "vehicle4", _vehicle(head="poly", degree=d), f"P{d}") for d in (1, 2, 3)
     ]
     t1v += [RunSpec("t1_vehicle_KM", "vehicle4", _vehicle(head="km"), "KM")]
+    t1v += [
+        RunSpec(
+            "t1_vehicle_P2_lanes_mirror",
+            "vehicle4+lanes",
+            _vehicle(head="poly", degree=2, lanes=8, lane_points=10),
+            "P2 + lanes + mirror",
+            {"mirror": True, "lane_dropout": 0.2},
+        )
+    ]
     t1p = [RunSpec("t1_pedestrian_WP", "pedestrian4", _pedestrian(head="wp"), "WP")]
     t1p += [
         RunSpec(f"t1_pedestrian_P{d}", "pedestrian4", _pedestrian(head="poly", degree=d), f"P{d}")
@@ -228,13 +247,32 @@ class DataSets:
         """
         if key not in self.cache:
             kind = "vehicle" if key.startswith("vehicle") else "pedestrian"
-            horizon = float(key.removeprefix(kind))
+            base, _, extra = key.partition("+")
+            horizon = float(base.removeprefix(kind))
+            if key.endswith("+lanes"):
+                from polycheck_model.lanes import attach_lanes, read_scene_lanes
+
+                plain = self.get(base)
+                _, lines, _ = read_scene_lanes(None, sorted({k[0] for w in plain.values() for k in w.keys}))
+                self.cache[key] = {k: attach_lanes(w, lines, 8, 10) for k, w in plain.items()}
+                return self.cache[key]
+            if extra:
+                raise ValueError(f"data set key {key!r}: unknown suffix {extra!r}")
             source = self.vehicles if kind == "vehicle" else self.pedestrians
             if not Path(source).exists():
                 raise FileNotFoundError(f"{source}: {kind} data not found")
             table = load_table(source, kind)
             splits = load_or_make_splits(table, None, kind)
             parts = split_table(table, splits)
+            if horizon > 4.0 and kind == "vehicle":
+                # 8 s: the committed test scenes have no 9 s track. Test on the validation scenes and
+                # select on 20 % of the training groups that have one (by group: no shifted copy crosses)
+                train = parts["train"]
+                need = 1.0 + horizon
+                long = sorted({tr.scene_id for tr in train.iter_tracks() if tr.duration >= need - 1e-6})
+                sub = train.select(scene_ids=long)
+                inner = split_table(sub, make_splits(sub, (0.8, 0.2, 0.0), seed=0))
+                parts = {"train": inner["train"], "val": inner["val"], "test": parts["val"]}
             groups = scene_groups(table)
             # training windows at every 0.1 s (the v2 recipe), evaluation windows every 0.5 s as before
             self.cache[key] = {
@@ -285,7 +323,12 @@ def run_one(
     folder.mkdir(parents=True, exist_ok=True)
     sets = data.get(spec.data)
     settings = TrainConfig(
-        epochs=budget.epochs[spec.data], patience=budget.patience, seed=seed, ema=EMA, max_minutes=30.0
+        epochs=budget.epochs[spec.data.partition("+")[0]],
+        patience=budget.patience,
+        seed=seed,
+        ema=EMA,
+        max_minutes=30.0,
+        **spec.train,
     )
     train_windows = _cap(sets["train"], budget.max_train_windows, seed)
     val_windows = _cap(
@@ -374,7 +417,7 @@ def train_all(
         if not (resume and (out / "runs" / spec.key / f"seed{seed}" / "test.npz").is_file())
     ]
     # the expensive runs first, so the pool drains evenly
-    cost = {"vehicle4": 3.0, "pedestrian4": 1.0, "vehicle8": 1.0}
+    cost = {"vehicle4": 3.0, "vehicle4+lanes": 4.0, "pedestrian4": 1.0, "vehicle8": 1.0}
     todo.sort(key=lambda t: -(cost.get(t[0].data, 1.0) * (2.0 if t[0].model.head == "km" else 1.0)))
     log(f"{len(todo)} runs to train ({len(tasks) - len(todo)} reused), {jobs} process(es)")
     if jobs <= 1:
@@ -425,6 +468,11 @@ class Row:
         """``(N,)`` cluster ids."""
         return self.extras["track"]
 
+    @property
+    def scene(self) -> NDArrayF64:
+        """``(N,)`` scene ids (the coarser clusters)."""
+        return self.extras["scene"]
+
 
 def load_row(folders: list[Path], label: str) -> Row:
     """Read the ``test.npz`` of every seed folder."""
@@ -433,8 +481,16 @@ def load_row(folders: list[Path], label: str) -> Row:
         with np.load(folder / "test.npz") as f:
             arrays = {k: f[k] for k in f.files}
         seeds.append(WindowMetrics.from_arrays(arrays))
-        extras = {k: arrays[k] for k in ("track", "speed0", "label_realism", "label_travel")}
+        extras = {k: arrays[k] for k in ("track", "scene", "speed0", "label_realism", "label_travel")}
     return Row(label, seeds, extras)
+
+
+def _scene_interval(values: NDArrayF64, scenes: NDArrayF64, n_boot: int) -> tuple[float, float]:
+    """95 % interval resampling scenes; NaN with fewer than :data:`MIN_SCENES` (too few to resample)."""
+    if np.unique(scenes).size < MIN_SCENES:
+        return float("nan"), float("nan")
+    _, low, high = bootstrap_interval(values, scenes.astype(np.int64), n_boot=n_boot)
+    return low, high
 
 
 def cell(
@@ -450,9 +506,18 @@ def cell(
     estimate, low, high = bootstrap_interval(
         values.mean(axis=0), row.track[keep].astype(np.int64), n_boot=n_boot
     )
+    scene_low, scene_high = _scene_interval(values.mean(axis=0), row.scene[keep], n_boot)
     seed_means = np.nanmean(values, axis=1)
     spread = float(np.std(seed_means, ddof=1)) if len(seed_means) > 1 else float("nan")
-    return {"mean": estimate, "low": low, "high": high, "seed_sd": spread, "seeds": len(seed_means)}
+    return {
+        "mean": estimate,
+        "low": low,
+        "high": high,
+        "scene_low": scene_low,
+        "scene_high": scene_high,
+        "seed_sd": spread,
+        "seeds": len(seed_means),
+    }
 
 
 def paired_gain(
@@ -463,16 +528,39 @@ def paired_gain(
     b = np.stack([getter(m) for m in reference.seeds]).mean(axis=0)
     diff = b - a
     estimate, low, high = bootstrap_interval(diff, row.track.astype(np.int64), n_boot=n_boot)
+    scene_low, scene_high = _scene_interval(diff, row.scene, n_boot)
     rel = estimate / float(np.mean(b)) if np.mean(b) else float("nan")
-    return {"gain_m": estimate, "low": low, "high": high, "relative": rel}
+    return {
+        "gain_m": estimate,
+        "low": low,
+        "high": high,
+        "scene_low": scene_low,
+        "scene_high": scene_high,
+        "relative": rel,
+    }
 
 
 def fmt(c: dict[str, float], digits: int = 3) -> str:
-    """``1.234 [1.200, 1.270] ±0.010`` (± = seed standard deviation)."""
+    """``1.234 [1.200, 1.270] {1.10, 1.41} ±0.010``: track interval, scene interval, seed spread."""
     if not math.isfinite(c["mean"]):
         return "n/a"
     spread = "" if not math.isfinite(c.get("seed_sd", float("nan"))) else f" ±{c['seed_sd']:.{digits}f}"
-    return f"{c['mean']:.{digits}f} [{c['low']:.{digits}f}, {c['high']:.{digits}f}]{spread}"
+    scenes = (
+        f" {{{c['scene_low']:.{digits - 1}f}, {c['scene_high']:.{digits - 1}f}}}"
+        if math.isfinite(c.get("scene_low", float("nan")))
+        else ""
+    )
+    return f"{c['mean']:.{digits}f} [{c['low']:.{digits}f}, {c['high']:.{digits}f}]{scenes}{spread}"
+
+
+def _braces(low: float, high: float, digits: int) -> str:
+    return f"{{{low:.{digits}f}, {high:.{digits}f}}}" if math.isfinite(low) else "{—}"
+
+
+def fmt_gain(g: dict[str, float]) -> str:
+    """``0.250 [0.010, 0.480] {-0.31, 0.77}``: paired gain, track interval, scene interval."""
+    scenes = _braces(g["scene_low"], g["scene_high"], 2)
+    return f"{g['gain_m']:.3f} [{g['low']:.3f}, {g['high']:.3f}] {scenes}"
 
 
 def _markdown(header: list[str], rows: list[list[str]]) -> str:
@@ -489,8 +577,52 @@ def _dth(t: float) -> Callable[[WindowMetrics], NDArrayF64]:
     return lambda m: m.at("dtheta", t)
 
 
-def table1(rows: dict[str, Row], ped_rows: dict[str, Row], n_boot: int) -> tuple[dict[str, Any], str]:
-    """Paper Table I (4 s)."""
+def per_scene(
+    rows: dict[str, Row], scene_names: list[str], t: float, n_boot: int
+) -> tuple[dict[str, Any], str]:
+    """DE at ``t`` of every row in each test scene, with the paired gain over CV there.
+
+    The test windows sit in a handful of scenes (too few for a scene bootstrap): this table shows whether a
+    gain holds in each of them or comes from one.
+    """
+    first = next(iter(rows.values()))
+    res: dict[str, Any] = {}
+    body = []
+    for k, name in enumerate(scene_names):
+        keep = first.scene == k
+        if not keep.any():
+            continue
+        entry: dict[str, Any] = {"windows": int(keep.sum()), "tracks": int(np.unique(first.track[keep]).size)}
+        line = [name, f"{entry['windows']} / {entry['tracks']}"]
+        for label, row in rows.items():
+            value = float(np.mean(np.stack([m.at("de", t) for m in row.seeds]).mean(axis=0)[keep]))
+            entry[label] = value
+            if label != "CV" and "CV" in rows:
+                sub = Row(
+                    label,
+                    [_masked(m, keep) for m in row.seeds],
+                    {k2: v[keep] for k2, v in row.extras.items()},
+                )
+                ref = Row(
+                    "CV",
+                    [_masked(m, keep) for m in rows["CV"].seeds],
+                    {k2: v[keep] for k2, v in rows["CV"].extras.items()},
+                )
+                g = paired_gain(sub, ref, _de(t), n_boot=n_boot)
+                entry[f"{label} gain"] = g
+                line.append(f"{value:.3f} ({g['gain_m']:+.2f} [{g['low']:+.2f}, {g['high']:+.2f}])")
+            else:
+                line.append(f"{value:.3f}")
+        res[name] = entry
+        body.append(line)
+    md = _markdown(["test scene", "windows / tracks"] + [f"{label}" for label in rows], body)
+    return res, md
+
+
+def table1(
+    rows: dict[str, Row], ped_rows: dict[str, Row], n_boot: int, scene_names: list[str] | None = None
+) -> tuple[dict[str, Any], str]:
+    """Paper Table I (4 s); ``scene_names`` (index order of the rows' ``scene``) adds the per-scene table."""
     res: dict[str, Any] = {"vehicle": {}, "pedestrian": {}}
     body = []
     getters = [
@@ -530,9 +662,15 @@ def table1(rows: dict[str, Row], ped_rows: dict[str, Row], n_boot: int) -> tuple
             gains[label] = paired_gain(row, rows["CV"], _de(4.0), n_boot=n_boot)
         res["vehicle_gain_over_cv_4s"] = gains
     gain_md = _markdown(
-        ["model", "4 s DE gain over CV (m)", "95 % interval", "relative"],
+        ["model", "4 s DE gain over CV (m)", "95 % interval (tracks)", "95 % interval (scenes)", "relative"],
         [
-            [k, f"{g['gain_m']:.3f}", f"[{g['low']:.3f}, {g['high']:.3f}]", f"{100 * g['relative']:.1f} %"]
+            [
+                k,
+                f"{g['gain_m']:.3f}",
+                f"[{g['low']:.3f}, {g['high']:.3f}]",
+                _braces(g["scene_low"], g["scene_high"], 2),
+                f"{100 * g['relative']:.1f} %",
+            ]
             for k, g in gains.items()
         ],
     )
@@ -552,14 +690,24 @@ def table1(rows: dict[str, Row], ped_rows: dict[str, Row], n_boot: int) -> tuple
     ped_md = (
         _markdown(["pedestrians", "DE 2 s (m)", "DE 4 s (m)", "paper DE 2/4 s"], body)
         if body
-        else "(pedestrian data not found: no pedestrian rows)"
+        else "(no pedestrian rows: the pedestrian data were missing or too short)"
     )
     res["bicyclist"] = "not trained: only 7 SinD bicyclist tracks reach 5 s (1 s history + 4 s)"
+    scene_md = ""
+    if scene_names:
+        chosen = {k: v for k, v in rows.items() if k in ("CV", "WP", "P2", "KM", "P2 + lanes + mirror")}
+        res["vehicle_per_scene_de_4s"], table = per_scene(chosen, scene_names, 4.0, n_boot)
+        scene_md = (
+            "Per test scene, DE at 4 s (m) and in brackets the paired gain over CV with its interval over "
+            "the scene's tracks (the test windows sit in too few scenes for a scene bootstrap):\n\n"
+            f"{table}\n\n"
+        )
     md = (
         f"### Table I — 4 s, supervision every 0.1 s, 6 modes (vehicles: NGSIM test split)\n\n"
         f"{vehicle_md}\n\n"
         "Gain of each model over constant velocity at 4 s (paired per window, positive = better):\n\n"
-        f"{gain_md}\n\n{ped_md}\n\nBicyclists: **not trained** — only 7 SinD bicyclist tracks reach 5 s "
+        f"{gain_md}\n\n{scene_md}{ped_md}\n\n"
+        "Bicyclists: **not trained** — only 7 SinD bicyclist tracks reach 5 s "
         "(paper: WP 0.27/0.52, P2 0.28/0.50 m).\n"
     )
     return res, md
@@ -605,10 +753,7 @@ def table_de(
                 )
             gains[f"{t:g}s"] = paired_gain(a, b, _de(t), n_boot=n_boot)
         res.setdefault("paired_gains", {})[f"{label} vs {reference}"] = gains
-        gain_rows.append(
-            [f"{label} vs {reference}"]
-            + [f"{g['gain_m']:.3f} [{g['low']:.3f}, {g['high']:.3f}]" for g in gains.values()]
-        )
+        gain_rows.append([f"{label} vs {reference}"] + [fmt_gain(g) for g in gains.values()])
     if gain_rows:
         md += (
             "\n\nPaired DE gain (reference minus row, per window, seeds averaged; positive = the row is "
@@ -807,6 +952,17 @@ def figure6(
 # ------------------------------------------------------------------------------------------------ driver
 
 
+def _pedestrians_unusable(data: DataSets, pedestrians: Path) -> str | None:
+    """Why the pedestrian rows cannot be computed from ``pedestrians`` (None: they can)."""
+    if not Path(pedestrians).exists():
+        return f"{pedestrians} not found"
+    empty = [name for name, w in data.get("pedestrian4").items() if len(w) == 0]
+    if empty:
+        # the shipped SinD sample is a few tracks (for the tests); the full data set is in ../shared
+        return f"{pedestrians}: no 5 s pedestrian windows in the {'/'.join(empty)} split(s)"
+    return None
+
+
 def run_experiments(
     out: Path,
     only: list[str] | None = None,
@@ -853,12 +1009,13 @@ def run_experiments(
     specs = run_specs()
     started = time.perf_counter()
     timings: dict[str, float] = {}
-    have_pedestrians = Path(pedestrians).exists()
+    skip_pedestrians = _pedestrians_unusable(data, pedestrians)
+    have_pedestrians = skip_pedestrians is None
     tasks: dict[tuple[str, int], tuple[RunSpec, int]] = {}
     for name in chosen:
         for spec in specs[name]:
             if spec.data.startswith("pedestrian") and not have_pedestrians:
-                log(f"skipping {spec.key}: {pedestrians} not found")
+                log(f"skipping {spec.key}: {skip_pedestrians}")
                 continue
             for seed in range(budget.seeds):
                 tasks.setdefault((spec.key, seed), (spec, seed))
@@ -898,14 +1055,16 @@ def run_experiments(
         if name == "table1":
             base = run_baselines(data, "vehicle4", out)
             rows = {k: load_row([p], k) for k, p in base.items()}
-            vehicle_specs = [s for s in specs["table1"] if s.data == "vehicle4"]
+            vehicle_specs = [s for s in specs["table1"] if s.data.startswith("vehicle")]
             rows.update(rows_for(vehicle_specs))
             ped_rows: dict[str, Row] = {}
             if have_pedestrians:
                 pbase = run_baselines(data, "pedestrian4", out)
                 ped_rows = {"CV": load_row([pbase["CV"]], "CV")}
                 ped_rows.update(rows_for([s for s in specs["table1"] if s.data == "pedestrian4"]))
-            res, md = table1(rows, ped_rows, budget.n_boot)
+            test = data.get("vehicle4")["test"]
+            names = sorted({test.keys[int(t)][0] for t in test.track})
+            res, md = table1(rows, ped_rows, budget.n_boot, names)
             res["windows"] = {"vehicle4": count("vehicle4")}
             if have_pedestrians:
                 res["windows"]["pedestrian4"] = count("pedestrian4")
@@ -923,9 +1082,11 @@ def run_experiments(
                 rows,
                 (4.0, 8.0),
                 PAPER["table2"],
-                "Table II — 8 s vehicles (thin: see the counts)",
+                "Table II — 8 s vehicles, tested on the validation scenes",
                 budget.n_boot,
-                counts=f"Windows (1 s history + 8 s): {c}.\n\n",
+                counts="The committed test scenes hold no track of 9 s, so this table is tested on the "
+                "validation scenes (unseen in training and selection) and selects on 20 % of the training "
+                f"scene groups. Windows (1 s history + 8 s): {c}.\n\n",
                 pairs=(("WP", "CV"), ("P1", "CV"), ("P2", "CV"), ("P3", "CV"), ("P4", "CV"), ("P2", "WP")),
             )
             res["windows"] = counts["vehicle8"]
@@ -979,7 +1140,8 @@ def run_experiments(
     (figures / "results.json").write_text(json.dumps(results, indent=1, default=float, allow_nan=True) + "\n")
     header = (
         f"# polycheck model experiments (generated by `polycheck experiments`)\n\n"
-        f"Cells: mean over test windows [95 % bootstrap interval over test tracks] ±seed standard deviation "
+        f"Cells: mean over test windows [95 % bootstrap interval over test tracks] {{95 % bootstrap interval "
+        f"over test scenes; {{—}}: fewer than {MIN_SCENES} scenes}} ±seed standard deviation "
         f"({budget.seeds} seed(s)). Budget: max epochs {budget.epochs}, patience {budget.patience}. "
         f"This invocation took {results['seconds'] / 60:.1f} min"
         f"{' (resumed: finished runs reused)' if resume else ''}; the runs' own training time sums to "
