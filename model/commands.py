@@ -385,7 +385,17 @@ def _experiments_arguments(parser: argparse.ArgumentParser) -> None:
     from_repo = "the repo's data/sample/ngsim_tracks.csv.gz"
     parser.add_argument("--out", type=Path, required=True, help="folder for tables, figures and runs")
     parser.add_argument(
-        "--only", nargs="+", default=None, help="table1 table2 table3 table4 figure5 figure6 (default: all)"
+        "--only",
+        nargs="+",
+        default=None,
+        help="table1 table2 table3 table4 figure5 figure6 ethucy (default: all)",
+    )
+    parser.add_argument(
+        "--ethucy",
+        type=Path,
+        default=None,
+        help="the ETH/UCY track table (default ../shared/data/ethucy/ethucy_tracks.csv.gz beside the repo; "
+        "the experiment is skipped when it is missing)",
     )
     parser.add_argument("--resume", action="store_true", help="reuse finished runs under OUT/runs")
     parser.add_argument("--seeds", type=int, default=None, help="seeds per row (default 3)")
@@ -414,6 +424,7 @@ def _experiments(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from polycheck_model.experiments import (
+        DEFAULT_ETHUCY,
         DEFAULT_PEDESTRIANS,
         DEFAULT_VEHICLES,
         QUICK,
@@ -434,6 +445,7 @@ def _experiments(args: argparse.Namespace) -> int:
             pedestrians=args.pedestrians or DEFAULT_PEDESTRIANS,
             jobs=max(1, min(int(args.jobs), 2)),
             runs=args.runs,
+            ethucy=args.ethucy or DEFAULT_ETHUCY,
         )
     except (ValueError, FileNotFoundError) as exc:
         print(f"polycheck experiments: {exc}", file=sys.stderr)

@@ -66,7 +66,9 @@ from polycheck.splits import make_splits, scene_groups
 REPO_ROOT: Final = Path(__file__).resolve().parent.parent
 DEFAULT_VEHICLES: Final = REPO_ROOT / "data" / "sample" / "ngsim_tracks.csv.gz"
 DEFAULT_PEDESTRIANS: Final = REPO_ROOT / "data" / "sample" / "sind"
-EXPERIMENTS: Final = ("table1", "table2", "table3", "table4", "figure5", "figure6")
+EXPERIMENTS: Final = ("table1", "table2", "table3", "table4", "figure5", "figure6", "ethucy")
+#: ETH/UCY is not shipped (no commercial grant): read from the shared data folder beside the repo.
+DEFAULT_ETHUCY: Final = REPO_ROOT.parent / "shared" / "data" / "ethucy" / "ethucy_tracks.csv.gz"
 #: A vehicle is non-static (Fig. 3) when its recorded centroid moves at least this far over the horizon (m).
 NON_STATIC_TRAVEL_M: Final = 2.0
 #: Seconds between the training windows of one track (validation and test windows: 0.5 s).
@@ -973,11 +975,13 @@ def run_experiments(
     log: Callable[[str], None] = print,
     jobs: int = 1,
     runs: Path | None = None,
+    ethucy: Path = DEFAULT_ETHUCY,
 ) -> dict[str, Any]:
     """Train, evaluate and tabulate the chosen experiments (all by default) into ``out``.
 
     ``jobs`` runs are trained at once in spawned processes (one torch thread each). ``runs`` is where the
-    per-run folders go (``<runs>/runs/<row>/seed<k>``; default ``out``).
+    per-run folders go (``<runs>/runs/<row>/seed<k>``; default ``out``). ``ethucy`` is the ETH/UCY table
+    (:mod:`polycheck_model.ethucy`; the experiment is skipped, with the reason, when it is missing).
 
     Writes ``out/results.json``, ``out/tables.md``, the figures and ``out/runs/``.
 
@@ -1119,6 +1123,25 @@ def run_experiments(
                 counts=f"Actors faster than {SPARSE_MIN_SPEED} m/s at t0: {int(mask.sum())} test "
                 "windows.\n\n",
             )
+        elif name == "ethucy":
+            from polycheck_model.ethucy import run_ethucy
+
+            if not Path(ethucy).is_file():
+                log(f"skipping ethucy: {ethucy} not found")
+                res, md = {"skipped": f"{ethucy} not found"}, f"### ETH/UCY\n\nSkipped: {ethucy} not found.\n"
+            else:
+                res = run_ethucy(
+                    Path(ethucy),
+                    figures / "ethucy",
+                    jobs=jobs,
+                    epochs=budget.epochs["pedestrian4"],
+                    patience=budget.patience,
+                    resume=resume,
+                    n_boot=budget.n_boot,
+                    log=log,
+                    runs=out / "runs" / "ethucy",
+                )
+                md = (figures / "ethucy" / "tables.md").read_text()
         elif name == "figure5":
             rows = rows_for(specs["figure5"])
             res, md = figure5(rows, figures / "figure5_calibration.png", budget.n_boot)
