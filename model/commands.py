@@ -276,6 +276,8 @@ def _evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 SPEED_BANDS = ((0.0, 2.0), (2.0, 8.0), (8.0, 15.0), (15.0, float("inf")))
 """Speed bands at t0 (m/s) of ``polycheck evaluate``'s ``by_speed`` section."""
+MOVING_SPEED = 2.0
+"""Actors at least this fast at t0 (m/s) form ``polycheck evaluate``'s ``moving`` section."""
 
 
 def _rows(metrics: Any, rows: Any) -> Any:
@@ -363,6 +365,26 @@ def _evaluate(args: argparse.Namespace) -> int:
                 "model": summarise(_rows(metrics, rows), track[rows], n_boot=args.bootstrap),
                 "constant_velocity": summarise(_rows(cv, rows), track[rows], n_boot=args.bootstrap),
             }
+    moving = speed >= MOVING_SPEED
+    if moving.sum() >= 10:
+        # standing vehicles sit on the 0.05 m scale floor (their recorded positions move millimetres),
+        # so the calibration of the moving ones is reported apart
+        summary["moving"] = {
+            "rule": f"speed at t0 >= {MOVING_SPEED:g} m/s",
+            "model": summarise(_rows(metrics, moving), track[moving], n_boot=args.bootstrap),
+        }
+    scene_of = np.array([windows.keys[int(t)][0] for t in windows.track])
+    summary["by_scene"] = {}
+    for scene in sorted(set(scene_of.tolist())):
+        rows = scene_of == scene
+        diff = cv.at("de", config.horizon_s)[rows] - metrics.at("de", config.horizon_s)[rows]
+        summary["by_scene"][scene] = {
+            "windows": int(rows.sum()),
+            "tracks": int(np.unique(track[rows]).size),
+            horizon_key: float(metrics.at("de", config.horizon_s)[rows].mean()),
+            f"cv_{horizon_key}": float(cv.at("de", config.horizon_s)[rows].mean()),
+            "gain_over_cv": bootstrap_interval(diff, track[rows].astype(np.int64), n_boot=args.bootstrap),
+        }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "metrics.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
     plot_metrics(
