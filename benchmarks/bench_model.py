@@ -6,7 +6,9 @@ Two timings per thread count:
 - ``predict``: end to end, what ``/v1/predict`` pays per request after parsing: resampling the 100
   histories to 10 Hz, building every actor's frame and nearest neighbours, the lane features (for a model
   with a lane encoder: the 10 lane centre lines of the scene, a point every 2 m), the forward pass, and
-  the world-frame ``polycheck.Predictions`` (validated).
+  the world-frame ``polycheck.Predictions`` (validated). The lane map is the same every call, as in a
+  planning loop, so its index is built once (``Predictor.lane_index``);
+- ``predict, new map``: the same with the lane index rebuilt every call (a new map per request).
 
 The scene is synthetic (10 lanes x 10 vehicles, 1 s of 10 Hz history each, 5-15 m/s, slight curvature;
 the lanes are the 10 straight centre lines): the cost does not depend on the values. Prints a table and
@@ -138,6 +140,13 @@ def main() -> int:
                 **timed(lambda p=predictor: p.predict(actors, lanes=lanes), repeats),
             }
         )
+        if lanes is not None:
+
+            def new_map(p: Predictor = predictor) -> None:
+                p._lane_index = None  # as if every call brought another map: the index is rebuilt
+                p.predict(actors, lanes=lanes)
+
+            rows.append({"threads": threads, "stage": "predict, new map", **timed(new_map, repeats)})
     config = network.config
     result = {
         "benchmark": f"{args.actors} actors x {config.modes} modes, {config.label} head, "
@@ -162,10 +171,10 @@ def main() -> int:
         "note": "the 2 cores are shared with other work; medians of repeated calls; torch threads as listed",
     }
     print(f"{result['benchmark']} ({source}, {size / 1e6:.2f} MB, {result['parameters']} parameters)")
-    print(f"{'threads':>7} {'stage':>8} {'median ms':>10} {'p90 ms':>8} {'min ms':>8}")
+    print(f"{'threads':>7} {'stage':>16} {'median ms':>10} {'p90 ms':>8} {'min ms':>8}")
     for r in rows:
         print(
-            f"{r['threads']:>7} {r['stage']:>8} {r['median_ms']:>10.2f} "
+            f"{r['threads']:>7} {r['stage']:>16} {r['median_ms']:>10.2f} "
             f"{r['p90_ms']:>8.2f} {r['min_ms']:>8.2f}"
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -10,6 +10,7 @@ cost one forward pass.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import threading
 from collections.abc import Sequence
@@ -151,6 +152,9 @@ TARGET_BLOCK: Final = 2048
 #: Candidate pairs :func:`nearest_neighbours` holds at once (bounds its temporary memory: about 100 bytes a
 #: pair, so about 25 MB).
 PAIR_CHUNK: Final = 1 << 18
+#: Up to this many actors :func:`nearest_neighbours` sorts the dense distance matrix (the reference
+#: itself): for a planner's 100 actors it is 6x faster than the grid, whose set-up then dominates.
+DENSE_MAX: Final = 256
 
 
 def nearest_neighbours(positions: NDArrayF64, k: int, radius: float) -> tuple[NDArrayI64, NDArrayBool]:
@@ -181,6 +185,17 @@ def nearest_neighbours(positions: NDArrayF64, k: int, radius: float) -> tuple[ND
     if kk == 0 or valid.size < 2 or not radius >= 0:
         return order, near
     p = pos[valid]
+    if valid.size <= DENSE_MAX:
+        with np.errstate(over="ignore", invalid="ignore"):  # far-apart huge coordinates: inf, too far
+            d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
+        np.fill_diagonal(d, np.inf)
+        d[~(d <= radius)] = np.inf
+        best = np.argsort(d, axis=1, kind="stable")[:, :kk]  # ties: the lower index first
+        found = np.isfinite(np.take_along_axis(d, best, axis=1))
+        m = best.shape[1]
+        order[valid, :m] = np.where(found, valid[best], valid[:, None])
+        near[valid, :m] = found
+        return order, near
     # Cells a little wider than the radius: floor(x / cell) is rounded, and the margin (relative, plus a
     # term for the rounding of large coordinates) keeps every pair with dist <= radius in adjacent cells;
     # and wide enough that the key (x cell * width + y cell) fits in int64 whatever the coordinates.
@@ -342,6 +357,38 @@ class Predictor:
         self.meta = dict(meta or {})
         self.threads = int(threads)
         self._lock = threading.Lock()
+        # the last lane map's digest and index: a planner sends the same map cycle after cycle, and
+        # indexing it (validation, simplification, segments) is a tenth of a 100-actor prediction
+        self._lane_index: tuple[bytes, Any] | None = None
+
+    def lane_index(self, lanes: Sequence[NDArrayF64]) -> Any:
+        """The :class:`polycheck_model.lanes.LaneIndex` of ``lanes``, reused while the same map is sent.
+
+        The key is a BLAKE2 digest of every line's shape and float64 bytes, so any change of a
+        coordinate builds a new index.
+
+        Raises:
+            ValueError: a line that is not ``(k, 2)`` or not finite (see ``LaneIndex``).
+        """
+        from polycheck_model.lanes import LaneIndex
+
+        digest = hashlib.blake2b(digest_size=16)
+        arrays = []
+        for i, line in enumerate(lanes):
+            try:
+                a = np.ascontiguousarray(line, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"lanes[{i}]: expected a (k, 2) array of numbers [x, y] in metres") from None
+            digest.update(np.asarray(a.shape, dtype=np.int64).tobytes())
+            digest.update(a.tobytes())
+            arrays.append(a)
+        key = digest.digest()
+        cached = self._lane_index
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        index = LaneIndex(arrays)
+        self._lane_index = (key, index)
+        return index
 
     @classmethod
     def from_checkpoint(cls, path: str | Path = DEFAULT_CHECKPOINT, threads: int = 1) -> Predictor:
@@ -410,9 +457,9 @@ class Predictor:
             origin, extents, ids = origin[rows], extents[rows], [ids[i] for i in rows.tolist()]
         config = self.network.config
         if config.lanes > 0 and lanes:
-            from polycheck_model.lanes import LaneIndex, lane_arrays
+            from polycheck_model.lanes import lane_arrays
 
-            feats, masks = lane_arrays(LaneIndex(lanes), origin, config.lanes, config.lane_points)
+            feats, masks = lane_arrays(self.lane_index(lanes), origin, config.lanes, config.lane_points)
             batch.lanes = torch.from_numpy(feats)
             batch.lane_mask = torch.from_numpy(masks.astype(np.float32))
         try:

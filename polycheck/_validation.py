@@ -7,6 +7,7 @@ argument, the offending index and what was expected, so a caller can find the ba
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -104,8 +105,11 @@ def as_scalar(name: str, value: object) -> float:
             value = value.item()
         else:
             raise TypeError(f"{name}: expected a real number, got {type(value).__name__}")
-    result = float(value)  # type: ignore[arg-type]
-    if not np.isfinite(result):
+    try:
+        result = float(value)  # type: ignore[arg-type]
+    except OverflowError:  # an int beyond float range (10**400)
+        raise ValueError(f"{name}: an integer beyond the float range, expected a finite number") from None
+    if not math.isfinite(result):  # math, not numpy: this runs per box and per scalar argument
         raise ValueError(f"{name} = {result!r}: expected a finite number")
     return result
 

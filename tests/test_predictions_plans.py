@@ -268,3 +268,13 @@ def test_zero_actors_or_plans(times: list[float] | None) -> None:
     assert res.collides.shape == (0,) and res.pair_first_time.shape == (0, 1)
     res = check(no_actors, no_plans, times=times)
     assert res.collides.shape == (0,)
+
+
+def test_box_sizes_beyond_float_range_or_not_numbers_are_named() -> None:
+    with pytest.raises(ValueError, match="length: an integer beyond the float range"):
+        Box(10**400, 1.0)
+    with pytest.raises(ValueError, match=re.escape("width = nan")):
+        Box(1.0, float("nan"))
+    with pytest.raises(TypeError, match="length: expected a real number"):
+        Box("4.5", 1.0)  # type: ignore[arg-type]
+    assert Box(np.float32(4.5), np.int64(2)) == Box(4.5, 2.0)

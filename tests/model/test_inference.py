@@ -264,18 +264,24 @@ def _scenes(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, list[str], int]:
     scene=_scenes(),
     chunk=st.sampled_from([1, 7, 64, inference.PAIR_CHUNK]),
     block=st.sampled_from([1, 3, 2048]),
+    dense_max=st.sampled_from([0, 0, inference.DENSE_MAX]),
 )
-@example(scene=(np.zeros((1, 11, 3)), np.ones((1, 2)), ["vehicle"], 8), chunk=7, block=2048)
-@example(scene=(np.zeros((2, 11, 3)), np.ones((2, 2)), ["vehicle"] * 2, 8), chunk=1, block=1)
-@example(scene=(np.zeros((5, 11, 3)), np.ones((5, 2)), ["pedestrian"] * 5, 3), chunk=7, block=2)
+@example(scene=(np.zeros((1, 11, 3)), np.ones((1, 2)), ["vehicle"], 8), chunk=7, block=2048, dense_max=0)
+@example(scene=(np.zeros((2, 11, 3)), np.ones((2, 2)), ["vehicle"] * 2, 8), chunk=1, block=1, dense_max=0)
+@example(scene=(np.zeros((5, 11, 3)), np.ones((5, 2)), ["pedestrian"] * 5, 3), chunk=7, block=2, dense_max=0)
+@example(
+    scene=(np.zeros((5, 11, 3)), np.ones((5, 2)), ["pedestrian"] * 5, 3), chunk=7, block=2, dense_max=256
+)
 def test_grid_neighbours_give_the_dense_reference_tensors(
-    scene: tuple[np.ndarray, np.ndarray, list[str], int], chunk: int, block: int
+    scene: tuple[np.ndarray, np.ndarray, list[str], int], chunk: int, block: int, dense_max: int
 ) -> None:
+    # dense_max 0: the grid search; otherwise the small-scene path (a sort of the dense matrix)
     grid, extents, types, k = scene
     expected, expected_origin = _dense_build_batch(grid, extents, types, k)
     with (
         mock.patch.object(inference, "PAIR_CHUNK", chunk),
         mock.patch.object(inference, "TARGET_BLOCK", block),
+        mock.patch.object(inference, "DENSE_MAX", dense_max),
     ):
         batch, origin = inference.build_batch(grid, extents, types, k)
     for f in dataclasses.fields(Batch):
@@ -290,7 +296,11 @@ def test_grid_neighbours_give_the_dense_reference_tensors(
 def test_nearest_neighbours_on_far_apart_and_non_finite_positions() -> None:
     # cells widen with the coordinates and the span, so any float positions work (and NaN/inf rows are out)
     pos = np.array([[0.0, 0.0], [1e300, -1e300], [30.0, 0.0], [np.nan, 0.0], [np.inf, 1.0], [-1e-300, 0.0]])
+    with mock.patch.object(inference, "DENSE_MAX", 0):
+        order_grid, near_grid = inference.nearest_neighbours(pos, 3, NEIGHBOUR_RADIUS_M)
     order, near = inference.nearest_neighbours(pos, 3, NEIGHBOUR_RADIUS_M)
+    np.testing.assert_array_equal(order, order_grid)
+    np.testing.assert_array_equal(near, near_grid)
     assert near.tolist() == [
         [True, True, False],
         [False, False, False],
@@ -368,3 +378,31 @@ def test_unusable_network_output_names_the_actor() -> None:
     scales = np.ones((3, 2, 5, 2))
     scales[2, 0, 4, 1] = 0.0
     assert inference.output_problem(mean, scales, np.zeros((3, 2)), polynomial=False)[0] == 2  # type: ignore[index]
+
+
+def test_the_lane_index_is_reused_only_for_the_same_map() -> None:
+    lanes = [np.column_stack([np.arange(0.0, 100.0, 2.0), np.full(50, 3.5 * k)]) for k in range(3)]
+    network = PredictorNetwork(ModelConfig(hidden=16, lanes=4, lane_points=5)).eval()
+    predictor = Predictor(network)
+    first = predictor.lane_index(lanes)
+    assert predictor.lane_index([line.copy() for line in lanes]) is first  # same values, new arrays
+    moved = [line.copy() for line in lanes]
+    moved[1][7, 1] += 1e-9  # any coordinate change builds a new index
+    assert predictor.lane_index(moved) is not first
+    histories = [
+        ActorHistory(
+            str(i),
+            np.round(0.1 * np.arange(-10, 1), 6),
+            np.column_stack(
+                [10.0 * i + 8.0 * np.round(0.1 * np.arange(-10, 1), 6), np.full(11, 3.5), np.zeros(11)]
+            ),
+            np.array([4.5, 1.9]),
+            "vehicle",
+        )
+        for i in range(4)
+    ]
+    again = predictor.predict(histories, lanes=moved)
+    fresh = Predictor(network).predict(histories, lanes=moved)
+    np.testing.assert_array_equal(again.mean, fresh.mean)
+    with pytest.raises(ValueError, match=r"lanes\[1\]: expected a \(k, 2\) array"):
+        predictor.lane_index([lanes[0], [[0.0, 1.0], [2.0]]])
