@@ -58,6 +58,16 @@ class PredictionError(ValueError):
         super().__init__(f"actors[{index}]: {reason}")
 
 
+class SceneError(ValueError):
+    """:meth:`Predictor.predict_many`: ``error`` (a :class:`HistoryError` or :class:`PredictionError`)
+    happened in ``scenes[scene]``."""
+
+    def __init__(self, scene: int, error: ValueError) -> None:
+        self.scene = scene
+        self.error = error
+        super().__init__(f"scenes[{scene}].{error}")
+
+
 @dataclass(frozen=True)
 class ActorHistory:
     """One actor's recent past.
@@ -433,6 +443,89 @@ class Predictor:
             HistoryError: a history too short or malformed (``index`` into ``actors``).
             ValueError: no actors.
         """
+        batch, origin, extents, ids = self._prepare(actors, targets, lanes)
+        try:
+            return self.predict_batch(batch, origin, extents, ids)
+        except PredictionError as exc:
+            index = exc.index if targets is None else int(targets[exc.index])
+            raise PredictionError(index, exc.reason) from None
+
+    def predict_many(
+        self,
+        scenes: Sequence[Sequence[ActorHistory]],
+        targets: Sequence[Sequence[int] | None] | None = None,
+        lanes: Sequence[Sequence[NDArrayF64] | None] | None = None,
+    ) -> list[Predictions]:
+        """:meth:`predict` for many scenes (or many instants of one) in one forward pass.
+
+        Each scene's actors are only each other's neighbours; the result ``k`` is what
+        ``predict(scenes[k], targets[k], lanes[k])`` gives (to float32 rounding of the batched matrix
+        products). One pass for a few thousand actors is several times faster than a call per scene.
+
+        Args:
+            scenes: per scene, its actors (histories ending at that scene's prediction time).
+            targets: per scene, the actors to predict (None: all), or None for all of every scene.
+            lanes: per scene, its lane centre lines (map frame, m) or None; None for no lanes anywhere.
+
+        Raises:
+            SceneError: a history or an output of ``scenes[k]`` cannot be used (``.scene``, ``.error``).
+            ValueError: ``targets`` / ``lanes`` not one per scene, or a scene without actors.
+        """
+        n = len(scenes)
+        for name, per_scene in (("targets", targets), ("lanes", lanes)):
+            if per_scene is not None and len(per_scene) != n:
+                raise ValueError(f"{name}: expected one entry per scene ({n}), got {len(per_scene)}")
+        parts = []
+        for k, actors in enumerate(scenes):
+            try:
+                parts.append(
+                    self._prepare(
+                        actors,
+                        None if targets is None else targets[k],
+                        None if lanes is None else lanes[k],
+                        empty_lanes=True,
+                    )
+                )
+            except HistoryError as exc:
+                raise SceneError(k, exc) from None
+            except ValueError as exc:
+                raise ValueError(f"scenes[{k}]: {exc}") from None
+        if not parts:
+            return []
+        fields = ("history", "neighbours", "neighbour_mask", "neighbour_extent", "extent", "agent_type")
+        joined = Batch(
+            *(torch.cat([getattr(b, f) for b, *_ in parts]) for f in fields),
+            speed0=torch.cat([b.speed0 for b, *_ in parts]),
+        )
+        if self.network.config.lanes > 0:
+            joined.lanes = torch.cat([b.lanes for b, *_ in parts])  # type: ignore[misc]
+            joined.lane_mask = torch.cat([b.lane_mask for b, *_ in parts])  # type: ignore[misc]
+        bounds = np.concatenate([[0], np.cumsum([len(p[3]) for p in parts])])
+        arrays = self._forward(joined)
+        problem = output_problem(*arrays, polynomial=isinstance(self.network.head, PolynomialHead))
+        if problem is not None:
+            k = int(np.searchsorted(bounds, problem[0], side="right") - 1)
+            row = problem[0] - int(bounds[k])
+            picked = None if targets is None else targets[k]
+            index = row if picked is None else int(picked[row])
+            raise SceneError(k, PredictionError(index, problem[1]))
+        out = []
+        for k, (_, origin, extents, ids) in enumerate(parts):
+            rows = slice(int(bounds[k]), int(bounds[k + 1]))
+            piece = (arrays[0][rows], None if arrays[1] is None else arrays[1][rows], arrays[2][rows])
+            out.append(self._assemble(piece, origin, extents, ids))
+        return out
+
+    def _prepare(
+        self,
+        actors: Sequence[ActorHistory],
+        targets: Sequence[int] | None,
+        lanes: Sequence[NDArrayF64] | None,
+        empty_lanes: bool = False,
+    ) -> tuple[Batch, NDArrayF64, NDArrayF64, list[str]]:
+        """The batch, frames ``(A, 3)``, extents ``(A, 2)`` and ids of one scene's targets (``empty_lanes``:
+        a lane model gets explicit all-masked lane tensors when there are no lanes, so batches concatenate).
+        """
         if not actors:
             raise ValueError("actors: expected at least one actor")
         wanted = set(range(len(actors)) if targets is None else (int(i) for i in targets))
@@ -462,11 +555,10 @@ class Predictor:
             feats, masks = lane_arrays(self.lane_index(lanes), origin, config.lanes, config.lane_points)
             batch.lanes = torch.from_numpy(feats)
             batch.lane_mask = torch.from_numpy(masks.astype(np.float32))
-        try:
-            return self.predict_batch(batch, origin, extents, ids)
-        except PredictionError as exc:
-            index = exc.index if targets is None else int(targets[exc.index])
-            raise PredictionError(index, exc.reason) from None
+        elif config.lanes > 0 and empty_lanes:
+            batch.lanes = torch.zeros((len(ids), config.lanes, config.lane_points, 2))
+            batch.lane_mask = torch.zeros((len(ids), config.lanes))
+        return batch, origin, extents, ids
 
     def predict_batch(
         self, batch: Batch, origin: NDArrayF64, extents: NDArrayF64, ids: Sequence[str] | None = None
@@ -476,6 +568,15 @@ class Predictor:
         Raises:
             PredictionError: an output row that :class:`Predictions` would refuse (``index`` = the row).
         """
+        arrays = self._forward(batch)
+        problem = output_problem(*arrays, polynomial=isinstance(self.network.head, PolynomialHead))
+        if problem is not None:
+            raise PredictionError(*problem)
+        return self._assemble(arrays, origin, extents, ids)
+
+    def _forward(self, batch: Batch) -> tuple[NDArrayF64, NDArrayF64 | None, NDArrayF64]:
+        """The head's raw outputs (float64): polynomial mean / log-scale coefficients and logits, or the
+        waypoint head's values / scales and logits."""
         config = self.network.config
         head = self.network.head
         with self._lock, torch.inference_mode():
@@ -501,11 +602,18 @@ class Predictor:
                     )
             finally:
                 torch.set_num_threads(previous)
-        problem = output_problem(*arrays, polynomial=isinstance(head, PolynomialHead))
-        if problem is not None:
-            raise PredictionError(*problem)
+        return arrays
+
+    def _assemble(
+        self,
+        arrays: tuple[NDArrayF64, NDArrayF64 | None, NDArrayF64],
+        origin: NDArrayF64,
+        extents: NDArrayF64,
+        ids: Sequence[str] | None,
+    ) -> Predictions:
+        config = self.network.config
         prob = mode_probabilities(arrays[2])
-        if isinstance(head, PolynomialHead):
+        if isinstance(self.network.head, PolynomialHead):
             return polynomial_predictions(arrays[0], arrays[1], prob, origin, extents, config.horizon_s, ids)
         times_np = np.asarray(STEP_S * np.arange(round(config.horizon_s / STEP_S) + 1), dtype=np.float64)
         return waypoint_predictions(times_np, arrays[0], arrays[1], prob, origin, extents, ids)
