@@ -406,3 +406,28 @@ def test_the_lane_index_is_reused_only_for_the_same_map() -> None:
     np.testing.assert_array_equal(again.mean, fresh.mean)
     with pytest.raises(ValueError, match=r"lanes\[1\]: expected a \(k, 2\) array"):
         predictor.lane_index([lanes[0], [[0.0, 1.0], [2.0]]])
+
+
+@pytest.mark.parametrize("shift", [(5e5, 4e6), (-3e6, 9e6)])
+def test_predictions_do_not_depend_on_the_map_origin(shift: tuple[float, float]) -> None:
+    # other cities' data come in UTM-sized coordinates: the frames are built in float64 before the
+    # float32 network, so moving the whole scene (and its lanes) moves the predictions and nothing else
+    predictor = Predictor.from_checkpoint()
+    t = np.round(0.1 * np.arange(-10, 1), 6)
+    rng = np.random.default_rng(5)
+    actors = []
+    for i in range(30):
+        v, rate = rng.uniform(0.0, 15.0), rng.uniform(-0.05, 0.05)
+        poses = np.column_stack([12.0 * (i % 10) + v * t, 3.5 * (i // 10) + 0.5 * v * rate * t**2, rate * t])
+        actors.append(ActorHistory(str(i), t, poses, np.array([4.5, 1.9]), "vehicle"))
+    lanes = [np.column_stack([np.arange(-50.0, 250.0, 2.0), np.full(150, 3.5 * k)]) for k in range(3)]
+    here = predictor.predict(actors, lanes=lanes)
+    offset = np.array([shift[0], shift[1], 0.0])
+    moved = [ActorHistory(a.id, a.times, a.poses + offset, a.extent, a.agent_type) for a in actors]
+    there = predictor.predict(moved, lanes=[line + offset[:2] for line in lanes])
+    mean = np.array(there.mean)
+    mean[:, :, 0, 0] -= shift[0]  # the constant coefficients carry the translation
+    mean[:, :, 1, 0] -= shift[1]
+    np.testing.assert_allclose(mean, here.mean, atol=1e-5)
+    np.testing.assert_allclose(there.prob, here.prob, atol=1e-6)
+    np.testing.assert_allclose(there.log_scale, here.log_scale, atol=1e-5)
