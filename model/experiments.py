@@ -1013,11 +1013,12 @@ def run_experiments(
     specs = run_specs()
     started = time.perf_counter()
     timings: dict[str, float] = {}
-    skip_pedestrians = _pedestrians_unusable(data, pedestrians)
+    needs_pedestrians = any(s.data.startswith("pedestrian") for n in chosen for s in specs.get(n, []))
+    skip_pedestrians = _pedestrians_unusable(data, pedestrians) if needs_pedestrians else "not needed"
     have_pedestrians = skip_pedestrians is None
     tasks: dict[tuple[str, int], tuple[RunSpec, int]] = {}
     for name in chosen:
-        for spec in specs[name]:
+        for spec in specs.get(name, []):
             if spec.data.startswith("pedestrian") and not have_pedestrians:
                 log(f"skipping {spec.key}: {skip_pedestrians}")
                 continue

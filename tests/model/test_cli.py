@@ -195,3 +195,33 @@ def test_shipped_checkpoint_loads() -> None:
     assert DEFAULT_CHECKPOINT.stat().st_size <= 5_000_000
     predictor = Predictor.from_checkpoint()
     assert predictor.label == "P2" and predictor.horizon_s == 4.0 and predictor.network.config.modes == 6
+
+
+def test_experiments_quick_table2_protocol_and_a_missing_ethucy(tmp_path: Path) -> None:
+    # Table II is tested on the validation scenes (the committed test scenes hold no 9 s track) and
+    # selects on a held-out part of the training groups; ETH/UCY is skipped, with the reason, when absent
+    torch.set_num_threads(1)
+    code = main(
+        [
+            "experiments",
+            "--out",
+            str(tmp_path / "res"),
+            "--quick",
+            "--jobs",
+            "1",
+            "--only",
+            "table2",
+            "ethucy",
+            "--pedestrians",
+            str(tmp_path / "none"),
+            "--ethucy",
+            str(tmp_path / "no_ethucy.csv.gz"),
+        ]
+    )
+    assert code == 0
+    results = json.loads((tmp_path / "res" / "results.json").read_text())
+    windows = results["table2"]["windows"]
+    assert windows["test"]["windows"] > 0 and windows["val"]["windows"] > 0
+    assert "not found" in results["ethucy"]["skipped"]
+    tables = (tmp_path / "res" / "tables.md").read_text()
+    assert "tested on the validation scenes" in tables and "ETH/UCY" in tables

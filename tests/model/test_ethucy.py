@@ -92,7 +92,7 @@ def test_bad_files_are_named(tmp_path: Path) -> None:
         read_ethucy(tmp_path / "missing.csv.gz")
     bad = tmp_path / "bad.csv"
     bad.write_text("frame,ped,x,y\n1,2,3,4\n")
-    with pytest.raises(DataError, match="bad.csv"):
+    with pytest.raises(DataError, match=r"bad\.csv"):
         read_ethucy(bad)
     with pytest.raises(ValueError, match="fold 'nowhere'"):
         fold_windows(read_ethucy(_write(tmp_path / "ok.csv.gz", 2)), "nowhere")
