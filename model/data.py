@@ -193,6 +193,49 @@ class Windows:
             None if self.lane_mask is None else self.lane_mask[rows],
         )
 
+    @staticmethod
+    def concat(parts: Sequence[Windows]) -> Windows:
+        """The windows of every part, in order (keys joined; the first part's config; lanes dropped
+        unless every part has them with one shape).
+
+        Raises:
+            ValueError: no parts, or parts whose history / future / neighbour slots differ.
+        """
+        if not parts:
+            raise ValueError("parts: expected at least one Windows")
+        first = parts[0]
+        for i, w in enumerate(parts):
+            cfg = w.config
+            if (cfg.history_steps, cfg.future_steps, cfg.neighbours) != (
+                first.config.history_steps,
+                first.config.future_steps,
+                first.config.neighbours,
+            ):
+                raise ValueError(f"parts[{i}]: history / horizon / neighbour slots differ from parts[0]'s")
+        names = (
+            "history",
+            "future",
+            "neighbours",
+            "neighbour_mask",
+            "neighbour_extent",
+            "extent",
+            "agent_type",
+            "has_heading",
+            "origin",
+            "t0",
+        )
+        arrays = {n: np.concatenate([getattr(w, n) for w in parts]) for n in names}
+        offsets = np.cumsum([0] + [len(w.keys) for w in parts[:-1]])
+        track = np.concatenate([w.track + o for w, o in zip(parts, offsets, strict=True)])
+        keys = tuple(k for w in parts for k in w.keys)
+        lanes = lane_mask = None
+        if all(w.lanes is not None for w in parts) and len({w.lanes.shape[1:] for w in parts}) == 1:  # type: ignore[union-attr]
+            lanes = np.concatenate([w.lanes for w in parts])  # type: ignore[misc]
+            lane_mask = np.concatenate([w.lane_mask for w in parts])  # type: ignore[misc]
+        return Windows(
+            **arrays, track=track, keys=keys, config=first.config, lanes=lanes, lane_mask=lane_mask
+        )
+
     def with_lanes(self, lanes: NDArrayF32, lane_mask: NDArrayBool) -> Windows:
         """The same windows with lane features ``(N, L, P, 2)`` and mask ``(N, L)``."""
         return replace(

@@ -190,6 +190,14 @@ def run_specs() -> dict[str, list[RunSpec]]:
         RunSpec(f"t1_pedestrian_P{d}", "pedestrian4", _pedestrian(head="poly", degree=d), f"P{d}")
         for d in (1, 2, 3)
     ]
+    t1p += [
+        RunSpec(
+            "t1_pedestrian_P2_ethucy",
+            "pedestrian4+ethucy",
+            _pedestrian(head="poly", degree=2),
+            "P2 + ETH/UCY",
+        )
+    ]
     t2 = [RunSpec("t2_vehicle_WP", "vehicle8", _vehicle(head="wp", horizon_s=8.0), "WP")]
     t2 += [
         RunSpec(f"t2_vehicle_P{d}", "vehicle8", _vehicle(head="poly", degree=d, horizon_s=8.0), f"P{d}")
@@ -239,6 +247,7 @@ class DataSets:
 
     vehicles: Path
     pedestrians: Path
+    ethucy: Path = field(default_factory=lambda: DEFAULT_ETHUCY)
     cache: dict[str, dict[str, Windows]] = field(default_factory=dict)
 
     def get(self, key: str) -> dict[str, Windows]:
@@ -251,6 +260,17 @@ class DataSets:
             kind = "vehicle" if key.startswith("vehicle") else "pedestrian"
             base, _, extra = key.partition("+")
             horizon = float(base.removeprefix(kind))
+            if key.endswith("+ethucy"):
+                # the SinD splits, with every ETH/UCY window (1 s history, 4 s, every 0.4 s) added to
+                # training only: SinD's validation decides whether the extra pedestrians help
+                from polycheck_model.ethucy import FRAME_S, read_ethucy
+
+                plain = self.get(base)
+                extra_windows = make_windows(
+                    read_ethucy(self.ethucy), WindowConfig(horizon_s=horizon, stride_s=FRAME_S), kind
+                )
+                self.cache[key] = {**plain, "train": Windows.concat([plain["train"], extra_windows])}
+                return self.cache[key]
             if key.endswith("+lanes"):
                 from polycheck_model.lanes import attach_lanes, read_scene_lanes
 
@@ -390,16 +410,18 @@ def run_one(
     return folder
 
 
-_WORKER_DATA: dict[tuple[str, str], DataSets] = {}
+_WORKER_DATA: dict[tuple[str, str, str], DataSets] = {}
 
 
-def _worker(spec: RunSpec, seed: int, vehicles: Path, pedestrians: Path, out: Path, budget: Budget) -> str:
+def _worker(
+    spec: RunSpec, seed: int, vehicles: Path, pedestrians: Path, ethucy: Path, out: Path, budget: Budget
+) -> str:
     """One run in a worker process (spawned; the windows are built once per process)."""
     import torch
 
     torch.set_num_threads(1)
-    key = (str(vehicles), str(pedestrians))
-    data = _WORKER_DATA.setdefault(key, DataSets(vehicles, pedestrians))
+    key = (str(vehicles), str(pedestrians), str(ethucy))
+    data = _WORKER_DATA.setdefault(key, DataSets(vehicles, pedestrians, ethucy))
     return str(run_one(spec, seed, data, out, budget, False, lambda m: print(m, flush=True)))
 
 
@@ -428,7 +450,7 @@ def train_all(
         return
     with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
         futures = [
-            pool.submit(_worker, spec, seed, data.vehicles, data.pedestrians, out, budget)
+            pool.submit(_worker, spec, seed, data.vehicles, data.pedestrians, data.ethucy, out, budget)
             for spec, seed in todo
         ]
         for future in futures:
@@ -1009,7 +1031,7 @@ def run_experiments(
     out.mkdir(parents=True, exist_ok=True)
     if not resume and (out / "runs").exists():
         shutil.rmtree(out / "runs")
-    data = DataSets(Path(vehicles), Path(pedestrians))
+    data = DataSets(Path(vehicles), Path(pedestrians), Path(ethucy))
     specs = run_specs()
     started = time.perf_counter()
     timings: dict[str, float] = {}
@@ -1022,6 +1044,9 @@ def run_experiments(
             if spec.data.startswith("pedestrian") and not have_pedestrians:
                 log(f"skipping {spec.key}: {skip_pedestrians}")
                 continue
+            if spec.data.endswith("+ethucy") and not Path(ethucy).is_file():
+                log(f"skipping {spec.key}: {ethucy} not found")
+                continue
             for seed in range(budget.seeds):
                 tasks.setdefault((spec.key, seed), (spec, seed))
     t_train = time.perf_counter()
@@ -1032,6 +1057,8 @@ def run_experiments(
         rows = {}
         for spec in items:
             if spec.data.startswith("pedestrian") and not have_pedestrians:
+                continue
+            if spec.data.endswith("+ethucy") and not Path(ethucy).is_file():
                 continue
             folders = [run_one(spec, s, data, out, budget, True, log) for s in range(budget.seeds)]
             timings[spec.key] = sum(json.loads((f / "log.json").read_text())["seconds"] for f in folders)
@@ -1066,7 +1093,7 @@ def run_experiments(
             if have_pedestrians:
                 pbase = run_baselines(data, "pedestrian4", out)
                 ped_rows = {"CV": load_row([pbase["CV"]], "CV")}
-                ped_rows.update(rows_for([s for s in specs["table1"] if s.data == "pedestrian4"]))
+                ped_rows.update(rows_for([s for s in specs["table1"] if s.data.startswith("pedestrian")]))
             test = data.get("vehicle4")["test"]
             names = sorted({test.keys[int(t)][0] for t in test.track})
             res, md = table1(rows, ped_rows, budget.n_boot, names)

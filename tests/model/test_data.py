@@ -107,3 +107,16 @@ def test_bad_data_errors(tmp_path: Path) -> None:
         load_table(peds, "vehicle")
     with pytest.raises(FileNotFoundError):
         load_table(tmp_path / "missing.csv", "vehicle")
+
+
+def test_windows_concat_keeps_every_window_and_its_track(tiny_windows: dict) -> None:
+    from polycheck_model.data import Windows
+
+    a, b = tiny_windows["train"], tiny_windows["val"]
+    both = Windows.concat([a, b])
+    assert len(both) == len(a) + len(b)
+    np.testing.assert_array_equal(both.history[len(a) :], b.history)
+    assert [both.keys[int(t)] for t in both.track[len(a) :]] == [b.keys[int(t)] for t in b.track]
+    assert both.n_tracks == a.n_tracks + b.n_tracks
+    with pytest.raises(ValueError, match="expected at least one"):
+        Windows.concat([])
