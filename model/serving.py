@@ -80,7 +80,7 @@ import numpy as np
 from fastapi import APIRouter, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from polycheck_server import codec, schema
-from polycheck_server.errors import ApiError
+from polycheck_server.api_error import ApiError
 from polycheck_server.service import stopped_error
 from polycheck_server.settings import Settings
 from pydantic import BaseModel, Field, ValidationInfo, field_validator

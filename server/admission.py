@@ -19,7 +19,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
 
-from .errors import ApiError
+from .api_error import ApiError
 
 T = TypeVar("T")
 

@@ -18,6 +18,7 @@ from fastapi import Request
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, ValidationError
 
+from .api_error import ApiError
 from .duplicates import DuplicateKey, check_pairs, duplicate_json_key
 
 JSON: Final = "application/json"
@@ -29,8 +30,6 @@ M = TypeVar("M", bound=BaseModel)
 
 
 def _error(status: int, code: str, message: str, loc: tuple[str | int, ...] = ("body",)) -> Exception:
-    from .errors import ApiError
-
     return ApiError(status, code, message, [{"loc": list(loc), "msg": message, "type": code}])
 
 

@@ -35,7 +35,7 @@ from typing import Any
 from polycheck.shapes import MAX_NATIVE_VERTICES
 
 from . import schema
-from .errors import ApiError
+from .api_error import ApiError
 from .settings import WORK_STEP_S, Settings
 
 #: JSON bodies larger than this are parsed and counted before the full validation (bytes).

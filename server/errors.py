@@ -18,31 +18,13 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.responses import Response
 
 from . import codec, schema
+from .api_error import ApiError
 from .logs import current_request_id
 
 log = logging.getLogger("polycheck_server")
 
 #: At most this many problems are listed in one response (a body of 50,000 NaNs gets the first ones).
 MAX_ERRORS = 20
-
-
-class ApiError(Exception):
-    """An error with its HTTP status, code, message, problems and extra headers."""
-
-    def __init__(
-        self,
-        status: int,
-        error: str,
-        message: str,
-        detail: Sequence[Mapping[str, Any]] = (),
-        headers: Mapping[str, str] | None = None,
-    ) -> None:
-        super().__init__(message)
-        self.status = status
-        self.error = error
-        self.message = message
-        self.detail = list(detail)
-        self.headers = dict(headers or {})
 
 
 def clean_loc(loc: Iterable[Any]) -> list[str | int]:

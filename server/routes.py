@@ -27,7 +27,8 @@ from polycheck.deadline import Deadline
 
 from . import codec, schema, service
 from .admission import Admission
-from .errors import ERROR_RESPONSES, ApiError
+from .api_error import ApiError
+from .errors import ERROR_RESPONSES
 from .metrics import Metrics
 from .settings import Settings
 

@@ -21,7 +21,7 @@ from polycheck.deadline import Deadline
 from polycheck.errors import DeadlineExceeded, Stopped
 
 from . import codec, convert, cost, schema
-from .errors import ApiError
+from .api_error import ApiError
 from .settings import Settings
 
 log = logging.getLogger("polycheck_server.service")

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from polycheck import reference as R
 from polycheck.checking import CheckResult, check
-from polycheck.fcl_backend import check_fcl
+from polycheck.checking.fcl import check_fcl
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Circle

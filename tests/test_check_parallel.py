@@ -16,9 +16,8 @@ import numpy as np
 import pytest
 import shapely
 
-from polycheck import checking
 from polycheck import reference as R
-from polycheck.checking import CheckResult, check
+from polycheck.checking import CheckResult, check, numba_run
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 
@@ -41,7 +40,7 @@ FIELDS = (
 
 @pytest.fixture(autouse=True)
 def always_parallel(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(checking, "PARALLEL_MIN_PAIRS", 0)
+    monkeypatch.setattr(numba_run, "PARALLEL_MIN_PAIRS", 0)
 
 
 def assert_same(serial: CheckResult, parallel: CheckResult, what: str) -> None:

@@ -16,16 +16,16 @@ from hypothesis import strategies as st
 
 from polycheck import reference as R
 from polycheck.checking import check
-from polycheck.fcl_backend import (
+from polycheck.checking.fcl import (
     EGO_HEIGHT,
     PRISM_HEIGHT,
     _prism,
     _transform,
     check_fcl,
-    check_mixed,
     native_predictions,
     planar_distance,
 )
+from polycheck.checking.native import check_mixed
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle, Polygon, convex_hull_ccw, is_native

@@ -14,7 +14,7 @@ from shapely.geometry import Polygon as ShapelyPolygon
 
 from polycheck import reference as R
 from polycheck.checking import check
-from polycheck.fcl_backend import check_fcl
+from polycheck.checking.fcl import check_fcl
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import MAX_NATIVE_VERTICES

@@ -462,7 +462,7 @@ class _Oracle:
                 speed += float(growth.max())
         bound = speed * c.tol * 2.0**-20 + 1e-9 * (1.0 + _coordinate_scale(c))
         if fcl:
-            from polycheck.fcl_backend import GJK_MARGIN
+            from polycheck.checking.fcl import GJK_MARGIN
 
             bound = max(bound, GJK_MARGIN)
         return dmin, bound
@@ -628,18 +628,18 @@ def _same(a: CheckResult, b: CheckResult) -> bool:
 def run_case(case: Case, *, rate_hz: float = 1000.0, fcl: bool = False) -> Outcome:
     """Check ``case`` (numba; with ``threads=2`` also against 1 thread, bit for bit; python-fcl if ``fcl``)
     and audit the results against the oracle."""
-    from polycheck import checking
+    from polycheck.checking import numba_run
 
     out = Outcome()
     out.counts["cases"] += 1
     res = check(case.pred, case.plans, threads=1, **case.options())
     if case.threads > 1:
-        saved = checking.PARALLEL_MIN_PAIRS
-        checking.PARALLEL_MIN_PAIRS = 0
+        saved = numba_run.PARALLEL_MIN_PAIRS
+        numba_run.PARALLEL_MIN_PAIRS = 0
         try:
             res2 = check(case.pred, case.plans, threads=case.threads, **case.options())
         finally:
-            checking.PARALLEL_MIN_PAIRS = saved
+            numba_run.PARALLEL_MIN_PAIRS = saved
         if not _same(res, res2):
             out.counts["threads differ"] += 1
             out.problems.append(f"{case.label()}: threads=1 and threads={case.threads} differ")

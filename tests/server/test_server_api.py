@@ -12,8 +12,8 @@ from pathlib import Path
 import msgpack
 import numpy as np
 import pytest
+from polycheck_server.api_error import ApiError
 from polycheck_server.app import create_app
-from polycheck_server.errors import ApiError
 from polycheck_server.logs import RequestIdFilter
 from server_support import TestClient, make_settings, mixed_request, post_json, straight_poses, wait_ready
 

@@ -1,4 +1,4 @@
-"""python-fcl: the collision kernel's fallback (shapes it does not take natively) and its reference.
+"""The python-fcl engine: the numba kernels' fallback (shapes they do not take natively) and their reference.
 
 :func:`check_fcl` (``check(..., backend="fcl")``) checks every (plan, actor mode) pair with python-fcl:
 
@@ -58,11 +58,14 @@ import math
 import time as _time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Final
+from typing import Any, Final
 
 import numpy as np
 
 from polycheck._typing import ArrayLike, NDArrayBool, NDArrayFloat, NDArrayInt
+from polycheck.checking.numba_run import check_native
+from polycheck.checking.request import validate
+from polycheck.checking.result import CheckResult
 from polycheck.deadline import Deadline
 from polycheck.plans import EgoPlans
 from polycheck.predictions import WAYPOINTS, Predictions
@@ -79,9 +82,6 @@ from polycheck.shapes import (
 )
 from polycheck.static import StaticObstacles
 from polycheck.trajectory import HEADING_NORM_MIN
-
-if TYPE_CHECKING:  # pragma: no cover - typing only
-    from polycheck.checking import CheckResult
 
 #: z extent (m) of the prisms the planar shapes are extruded into (any value works: distances are planar).
 PRISM_HEIGHT: Final = 2.0
@@ -861,11 +861,10 @@ def check_fcl(
         :class:`polycheck.checking.CheckResult` (``timing_ms`` also counts ``fcl_distance_calls``,
         ``steps`` and ``near_misses``).
     """
-    from polycheck.checking import CheckResult, _validate
     from polycheck.static import static_pieces
 
     started = _time.perf_counter()
-    instants, offset, m, conf, minp, tolerance, cap = _validate(
+    instants, offset, m, conf, minp, tolerance, cap = validate(
         pred, plans, times, plan_time_offset, margin, confidence, min_probability, tol, clearance_cap
     )
     part: NDArrayBool = np.asarray(pred.participating(minp), dtype=bool)
@@ -936,7 +935,6 @@ def check_fcl(
     first_actor = np.array([slots[j].actor if j >= 0 else -1 for j in best_slot], dtype=np.int64)
     first_mode = np.array([slots[j].mode if j >= 0 else -1 for j in best_slot], dtype=np.int64)
     result = _assemble(
-        CheckResult,
         n_actors,
         n_modes,
         owner,
@@ -1032,7 +1030,6 @@ def _plan_clearance(
 
 
 def _assemble(
-    result_type: Any,
     n_actors: int,
     n_modes: int,
     owner: list[int],
@@ -1067,7 +1064,7 @@ def _assemble(
     def nan_inf(x: NDArrayFloat) -> NDArrayFloat:
         return np.where(np.isfinite(x), x, np.nan)
 
-    return result_type(  # type: ignore[no-any-return]
+    return CheckResult(
         collides=collides,
         first_time=nan_inf(first),
         actor=np.where(is_static, -1, first_actor),
@@ -1134,149 +1131,29 @@ def _delegate_probability(
 
     Run on :func:`native_predictions` (shapes python-fcl checks are replaced by native shapes inside them).
     """
-    from polycheck.checking import check
-
     native = native_predictions(pred)
-    other = check(
+    other = check_native(
         native,
         plans,
         times=instants,
         plan_time_offset=offset,
         margin=margin,
+        confidence=None,
         min_probability=minp,
         probability=True,
         clearance=False,
         pairs=pairs,
         detail=detail,
+        static=None,
         tol=tol,
         clearance_cap=cap,
         dt=dt,
-        backend="numba",
         deadline=deadline,
+        threads=None,
     )
     result.probability = other.probability
     result.pair_mode_probability = other.pair_mode_probability
     result.integrals = other.integrals
 
 
-def check_mixed(pred: Predictions, plans: EgoPlans, non_native: Sequence[int], **kwargs: Any) -> CheckResult:
-    """``check`` when some actors are not native: numba on the others, python-fcl on these, one result.
-
-    Args:
-        pred: the predictions.
-        plans: the ego plans.
-        non_native: actor indices with a piece of more than 16 vertices (:func:`polycheck.shapes.is_native`).
-        **kwargs: the arguments of :func:`polycheck.checking.check` (``times``, ``plan_time_offset``,
-            ``margin``, ``confidence``, ``min_probability``, ``probability``, ``clearance``, ``pairs``,
-            ``detail``, ``static``, ``tol``, ``clearance_cap``, ``dt``, ``threads``); static obstacles go to
-            the numba part.
-
-    Returns:
-        One :class:`polycheck.checking.CheckResult` over the original actor indices: earliest contact first,
-        ties to the lowest actor, then the lowest mode (static obstacles after every actor, as in the kernel);
-        clearance the smaller of the two; probability ``1 - (1 - P_numba)(1 - P_fcl)``.
-    """
-    from polycheck.checking import CheckResult, check
-
-    started = _time.perf_counter()
-    n_plans, n_actors, n_modes = plans.n_plans, pred.n_actors, pred.n_modes
-    fallback = sorted({int(a) for a in non_native})
-    bad = [a for a in fallback if not 0 <= a < n_actors]
-    if bad:
-        raise ValueError(f"non_native: actor index {bad[0]} outside [0, {n_actors})")
-    native = [a for a in range(n_actors) if a not in set(fallback)]
-    pairs = bool(kwargs.get("pairs", True))
-    detail = bool(kwargs.get("detail", False))
-    probability = bool(kwargs.get("probability", False))
-    threads = kwargs.pop("threads", None)
-    kwargs.pop("backend", None)
-    r1 = check(pred.select(native), plans, threads=threads, backend="numba", **kwargs)
-    fcl_kwargs = {k: v for k, v in kwargs.items() if k != "static"}
-    r2 = check_fcl(pred.select(fallback), plans, **fcl_kwargs)
-
-    native_idx = np.array(native, dtype=np.int64)
-    fallback_idx = np.array(fallback, dtype=np.int64)
-    n_obstacles = r1.static_first_time.shape[1]
-    first = np.full(n_plans, np.nan)
-    actor = np.full(n_plans, -1, dtype=np.int64)
-    mode = np.full(n_plans, -1, dtype=np.int64)
-    static_idx = np.full(n_plans, -1, dtype=np.int64)
-    winner = np.zeros(n_plans, dtype=np.int64)  # 0 none, 1 numba, 2 fcl
-    for p in range(n_plans):
-        key1 = key2 = None
-        if r1.collides[p]:
-            a1 = int(native_idx[r1.actor[p]]) if r1.actor[p] >= 0 else n_actors + int(r1.static[p])
-            key1 = (float(r1.first_time[p]), a1, int(r1.mode[p]))
-        if r2.collides[p]:
-            key2 = (float(r2.first_time[p]), int(fallback_idx[r2.actor[p]]), int(r2.mode[p]))
-        if key1 is None and key2 is None:
-            continue
-        winner[p] = 1 if key2 is None or (key1 is not None and key1 < key2) else 2
-        if winner[p] == 1:
-            first[p] = r1.first_time[p]
-            actor[p] = int(native_idx[r1.actor[p]]) if r1.actor[p] >= 0 else -1
-            mode[p] = r1.mode[p]
-            static_idx[p] = r1.static[p]
-        else:
-            first[p] = r2.first_time[p]
-            actor[p] = int(fallback_idx[r2.actor[p]])
-            mode[p] = r2.mode[p]
-    pair_first = np.full((n_plans, n_actors), np.nan)
-    pair_first[:, native_idx] = r1.pair_first_time
-    pair_first[:, fallback_idx] = r2.pair_first_time
-    static_first = np.array(r1.static_first_time, copy=True)
-    mode_first = None
-    if detail:
-        mode_first = np.full((n_plans, n_actors, n_modes), np.nan)
-        assert r1.pair_mode_first_time is not None and r2.pair_mode_first_time is not None
-        mode_first[:, native_idx] = r1.pair_mode_first_time
-        mode_first[:, fallback_idx] = r2.pair_mode_first_time
-    if not pairs:  # only the plan's earliest pair survives
-        for p in range(n_plans):
-            keep_actor = actor[p] if winner[p] else -1
-            row = np.full(n_actors, np.nan)
-            if keep_actor >= 0:
-                row[keep_actor] = pair_first[p, keep_actor]
-            pair_first[p] = row
-            srow = np.full(n_obstacles, np.nan)
-            if winner[p] == 1 and static_idx[p] >= 0:
-                srow[static_idx[p]] = static_first[p, static_idx[p]]
-            static_first[p] = srow
-            if mode_first is not None:
-                mrow = np.full((n_actors, n_modes), np.nan)
-                if keep_actor >= 0:
-                    mrow[keep_actor, mode[p]] = mode_first[p, keep_actor, mode[p]]
-                mode_first[p] = mrow
-    prob = np.full(n_plans, np.nan)
-    mode_prob = None
-    if probability:
-        prob = 1.0 - (1.0 - np.nan_to_num(r1.probability)) * (1.0 - np.nan_to_num(r2.probability))
-        if detail and r1.pair_mode_probability is not None and r2.pair_mode_probability is not None:
-            mode_prob = np.full((n_plans, n_actors, n_modes), np.nan)
-            mode_prob[:, native_idx] = r1.pair_mode_probability
-            mode_prob[:, fallback_idx] = r2.pair_mode_probability
-    timing = {
-        "numba": r1.timing_ms.get("total", math.nan),
-        "fcl": r2.timing_ms.get("total", math.nan),
-        "total": 1e3 * (_time.perf_counter() - started),
-    }
-    return CheckResult(
-        collides=np.asarray(r1.collides | r2.collides),
-        first_time=first,
-        actor=actor,
-        mode=np.where(actor >= 0, mode, -1),
-        static=static_idx,
-        probability=prob,
-        clearance=np.minimum(r1.clearance, r2.clearance),
-        pair_first_time=pair_first,
-        static_first_time=static_first,
-        pair_mode_first_time=mode_first,
-        pair_mode_probability=mode_prob,
-        degenerate_heading_intervals=r1.degenerate_heading_intervals + r2.degenerate_heading_intervals,
-        integrals=r1.integrals + r2.integrals,
-        actor_ids=pred.ids,
-        timing_ms=timing,
-    )
-
-
-__all__ = ["PRISM_HEIGHT", "bernstein_points", "check_fcl", "check_mixed", "is_native", "planar_distance"]
+__all__ = ["PRISM_HEIGHT", "bernstein_points", "check_fcl", "native_predictions", "planar_distance"]

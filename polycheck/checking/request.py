@@ -1,0 +1,230 @@
+"""Validation of the arguments of :func:`polycheck.checking.check`, shared by every engine.
+
+Every engine entry point (the numba run, python-fcl, the merge of both) takes arguments that went through
+:func:`validate` once; the heading floor (:data:`HEADING_FLOOR`) is checked here too.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Final
+
+import numpy as np
+
+from polycheck._typing import ArrayLike, NDArrayFloat
+from polycheck._validation import as_float_array, as_scalar
+from polycheck.errors import ArgumentError
+from polycheck.plans import EgoPlans
+from polycheck.predictions import Predictions
+
+#: Every polynomial mode's (and polynomial plan's) ``|(s, c)|`` must stay at or above this over its checked
+#: interval, unless its shape is a centred disc (whose heading never matters): below it the heading is
+#: (nearly) undefined, and the check refuses the input rather than answer outside its guarantee. Half the
+#: floor :func:`polycheck.fit` keeps on its samples (``(s, c)`` about unit length, as sin and cos).
+HEADING_FLOOR = 5e-3
+
+
+#: The keyword arguments of :func:`polycheck.checking.check` after ``pred`` and ``plans``, with its
+#: defaults (``tests/test_import_cycles.py::test_check_defaults_are_its_signature`` holds the two equal).
+CHECK_DEFAULTS: Final[dict[str, Any]] = {
+    "times": None,
+    "plan_time_offset": 0.0,
+    "margin": 0.0,
+    "confidence": None,
+    "min_probability": 0.0,
+    "probability": False,
+    "clearance": True,
+    "pairs": True,
+    "detail": False,
+    "static": None,
+    "tol": 1e-3,
+    "clearance_cap": 10.0,
+    "dt": 0.1,
+    "threads": None,
+    "backend": "numba",
+    "deadline": None,
+}
+
+
+def options(pred: Any, plans: Any, **kwargs: Any) -> dict[str, Any]:
+    """``check``'s keyword arguments with its defaults filled in, the scalars and ``times`` validated.
+
+    Raises:
+        TypeError: an argument ``check`` does not take.
+        ValueError / TypeError: as :func:`validate`.
+    """
+    unknown = sorted(set(kwargs) - set(CHECK_DEFAULTS))
+    if unknown:
+        raise TypeError(f"{unknown[0]}: not an argument of polycheck.check")
+    out = {**CHECK_DEFAULTS, **kwargs}
+    instants, offset, m, conf, minp, tolerance, cap = validate(
+        pred,
+        plans,
+        out["times"],
+        out["plan_time_offset"],
+        out["margin"],
+        out["confidence"],
+        out["min_probability"],
+        out["tol"],
+        out["clearance_cap"],
+    )
+    out.update(
+        times=instants,
+        plan_time_offset=offset,
+        margin=m,
+        confidence=conf,
+        min_probability=minp,
+        tol=tolerance,
+        clearance_cap=cap,
+    )
+    return out
+
+
+def threads_of(threads: int | None) -> int:
+    """The numba threads a check may use: ``threads`` capped at the cores (None: the cores).
+
+    Raises:
+        ValueError: not a positive int or None.
+    """
+    import numba
+
+    cores = int(getattr(numba.config, "NUMBA_NUM_THREADS"))  # noqa: B009  (no stubs; reading it starts no threads)
+    if threads is None:  # numba's default: the cores
+        return cores
+    if not isinstance(threads, int) or threads < 1:
+        raise ValueError(f"threads = {threads!r}: expected a positive int or None")
+    return min(threads, cores)
+
+
+def validate(
+    pred: Any,
+    plans: Any,
+    times: ArrayLike | None,
+    plan_time_offset: float,
+    margin: float,
+    confidence: float | None,
+    min_probability: float,
+    tol: float,
+    clearance_cap: float,
+) -> tuple[NDArrayFloat | None, float, float, float | None, float, float, float]:
+    """Every scalar and array argument of ``check`` checked once (and the heading floor of both sets).
+
+    Returns:
+        ``(times (n,) or None, plan_time_offset, margin, confidence, min_probability, tol,
+        clearance_cap)`` as floats (``clearance_cap`` may be inf).
+
+    Raises:
+        TypeError: ``pred`` / ``plans`` of the wrong type, a non-number.
+        ValueError / polycheck.errors.ArgumentError: a value out of range (named), a plan starting after
+            the horizon, a polynomial heading below :data:`HEADING_FLOOR`.
+    """
+    if not isinstance(pred, Predictions):
+        raise TypeError(f"pred: expected polycheck.Predictions, got {type(pred).__name__}")
+    if not isinstance(plans, EgoPlans):
+        raise TypeError(f"plans: expected polycheck.EgoPlans, got {type(plans).__name__}")
+    offset = as_scalar("plan_time_offset", plan_time_offset)
+    m = as_scalar("margin", margin)
+    if m < 0:
+        raise ValueError(f"margin = {m!r}: expected >= 0 (metres)")
+    conf = None
+    if confidence is not None:
+        conf = as_scalar("confidence", confidence)
+        if not 0.0 < conf < 1.0:
+            raise ValueError(f"confidence = {conf!r}: expected 0 < alpha < 1")
+    minp = as_scalar("min_probability", min_probability)
+    if not 0.0 <= minp <= 1.0:
+        raise ValueError(f"min_probability = {minp!r}: expected a probability in [0, 1]")
+    tolerance = as_scalar("tol", tol)
+    if not tolerance > 0:
+        raise ValueError(f"tol = {tolerance!r}: expected > 0 seconds")
+    cap = as_scalar("clearance_cap", clearance_cap) if math.isfinite(float(clearance_cap)) else math.inf
+    if not cap > 0:
+        raise ValueError(f"clearance_cap = {cap!r}: expected > 0 metres")
+    instants = None
+    if times is not None:
+        instants = np.atleast_1d(as_float_array("times", times))
+        if instants.ndim != 1 or instants.shape[0] == 0:
+            raise ValueError(f"times: expected a non-empty shape (n,), got {instants.shape}")
+        steps = np.diff(instants)
+        if (steps <= 0).any():
+            i = int(np.flatnonzero(steps <= 0)[0]) + 1
+            raise ValueError(f"times[{i}] = {float(instants[i])!r}: expected strictly increasing instants")
+    _check_heading_floor(pred, plans)
+    starts = plans._start + offset
+    late = starts > pred.horizon + 1e-9
+    if late.any():
+        p = int(np.flatnonzero(late)[0])
+        raise ValueError(
+            f"plans: plan {p} starts at {float(starts[p])!r} s on the prediction clock, after the horizon "
+            f"{pred.horizon} s (plan_time_offset = {offset})"
+        )
+    return instants, offset, m, conf, minp, tolerance, cap
+
+
+def _floor_witness(
+    coef: NDArrayFloat, lo: NDArrayFloat, hi: NDArrayFloat
+) -> tuple[NDArrayFloat, NDArrayFloat]:
+    from polycheck.kernels.motion import heading_floor_witness
+
+    n = coef.shape[0]
+    tau, ratio = np.full(n, np.nan), np.full(n, np.nan)
+    if n:
+        heading_floor_witness(
+            np.ascontiguousarray(coef, dtype=np.float64),
+            np.ascontiguousarray(lo, dtype=np.float64),
+            np.ascontiguousarray(hi, dtype=np.float64),
+            HEADING_FLOOR,
+            tau,
+            ratio,
+        )
+    return tau, ratio
+
+
+def _check_heading_floor(pred: Predictions, plans: EgoPlans) -> None:
+    """Refuse polynomial modes and plans whose heading is (nearly) undefined (:data:`HEADING_FLOOR`).
+
+    Checked once per object (both are immutable): over each mode's validity inside ``[0, T]`` (discs
+    excepted) and each polynomial plan's whole horizon.
+    """
+    from polycheck.shapes import is_rotation_invariant
+
+    if not getattr(pred, "_heading_floor_ok", False):
+        turning = np.array([not is_rotation_invariant(s) for s in pred.shapes], dtype=bool)
+        rows = np.argwhere((pred._kind == 0) & (pred._prob > 0) & turning[:, None])
+        if rows.size:
+            a, m = rows[:, 0], rows[:, 1]
+            T = pred._poly_horizon[a, m]
+            lo = np.maximum(pred._start[a, m], 0.0) / T
+            hi = np.minimum(pred._end[a, m], pred.horizon) / T
+            tau, norm = _floor_witness(pred._mean[a, m], lo, np.maximum(hi, lo))
+            bad = np.flatnonzero(np.isfinite(tau))
+            if bad.size:
+                i = int(bad[0])
+                raise ArgumentError(
+                    f"pred: actor {int(a[i])} ({pred.ids[int(a[i])]!r}) mode {int(m[i])}: |(s, c)| = "
+                    f"{float(norm[i]):.3g} at t = {float(tau[i] * T[i]):.6g} s, below the heading floor "
+                    f"{HEADING_FLOOR:g} (the heading is undefined there; a disc shape needs none)",
+                    "pred",
+                    (int(a[i]), int(m[i])),
+                )
+        pred._heading_floor_ok = True  # type: ignore[attr-defined]
+    if not getattr(plans, "_heading_floor_ok", False):
+        rows_p = np.flatnonzero(plans._kind == 0)
+        if rows_p.size:
+            zeros, ones = np.zeros(rows_p.size), np.ones(rows_p.size)
+            tau, norm = _floor_witness(plans._mean[rows_p], zeros, ones)
+            bad = np.flatnonzero(np.isfinite(tau))
+            if bad.size:
+                i = int(bad[0])
+                p = int(rows_p[i])
+                raise ArgumentError(
+                    f"plans: plan {p}: |(s, c)| = {float(norm[i]):.3g} at t = "
+                    f"{float(tau[i] * plans._poly_horizon[p]):.6g} s (plan clock), below the heading floor "
+                    f"{HEADING_FLOOR:g} (the heading is undefined there)",
+                    "plans",
+                    (p,),
+                )
+        plans._heading_floor_ok = True  # type: ignore[attr-defined]
+
+
+__all__ = ["CHECK_DEFAULTS", "HEADING_FLOOR", "options", "threads_of", "validate"]
