@@ -124,10 +124,13 @@ STEPS = (
     Step(
         "experiments",
         "The predictor's experiments (paper Tables I-IV, Figs. 5-6)",
-        ("polycheck experiments --out {out}/model_experiments --jobs 2",),
+        (
+            "polycheck experiments --out {out}/model_experiments "
+            "--pedestrians ../shared/data/sind/sotif_sind --jobs 2",
+        ),
         ("polycheck experiments --quick --only table1 --out {out}/model_experiments --jobs 2",),
         "model_experiments/tables.md",
-        "Polynomial heads against waypoints and constant velocity on NGSIM and SinD.",
+        "Polynomial heads against waypoints and constant velocity on NGSIM, SinD and ETH/UCY.",
         "results/model/tables.md",
     ),
 )

@@ -98,8 +98,19 @@ PUBLISHED: Final[dict[str, dict[str, Any]]] = {
             "zara1": (0.15, 0.33),
             "zara2": (0.11, 0.25),
         },
-        "note": "its released preprocessing computed velocity features with future positions "
-        "(np.gradient over the whole track; fixed upstream later), so these figures are optimistic",
+        "note": "its released preprocessing computed velocity and acceleration features with future "
+        "positions (np.gradient, central differences: StanfordASL/Trajectron-plus-plus issues #26 and #40), "
+        "so these figures are optimistic; the next row is its rerun with the fixed derivatives",
+    },
+    "Trajectron++, derivatives fixed (rerun in its issue #53, acknowledged by the authors)": {
+        "kind": "best of 20",
+        "folds": {
+            "eth": (0.67, 1.18),
+            "hotel": (0.18, 0.28),
+            "univ": (0.30, 0.54),
+            "zara1": (0.25, 0.41),
+            "zara2": (0.18, 0.32),
+        },
     },
 }
 #: Schöller et al., RA-L 2020 (constant velocity), corrected figures from their repository's README: the
@@ -274,6 +285,7 @@ def run_ethucy(
     out.mkdir(parents=True, exist_ok=True)
     read_ethucy(table_path)  # fail here, not in a worker
     todo = [f for f in FOLDS if not (resume and (runs / f"{f}_seed{seed}" / "test.npz").is_file())]
+    reused = len(FOLDS) - len(todo)
     logs: dict[str, dict[str, Any]] = {}
     if jobs <= 1:
         for fold in todo:
@@ -310,6 +322,7 @@ def run_ethucy(
         },
         "published_cv_average": {k: list(v) for k, v in PUBLISHED_CV_AVERAGE.items()},
         "seconds": time.perf_counter() - started,
+        "reused_folds": reused,
         "training_cpu_minutes": sum(v["seconds"] for v in logs.values()) / 60.0,
     }
     (out / "results.json").write_text(json.dumps(results, indent=1, default=float) + "\n")
@@ -364,7 +377,13 @@ def markdown(results: dict[str, Any]) -> str:
         "### ETH/UCY pedestrians — the literature's protocol (leave one scene group out)\n\n"
         f"ADE / FDE in metres, {p['observed_steps']} observed steps and {p['predicted_steps']} predicted "
         f"at {p['frame_s']} s, one seed ({p['seed']}), at most {p['epochs']} epochs with patience "
-        f"{p['patience']}; {results['seconds'] / 60:.1f} min, training "
+        f"{p['patience']}; {results['seconds'] / 60:.1f} min"
+        + (
+            f" ({results['reused_folds']} folds reused from an earlier run)"
+            if results.get("reused_folds")
+            else ""
+        )
+        + ", training "
         f"{results['training_cpu_minutes']:.0f} CPU-minutes (one thread per fold).\n\n"
         f"{ours}\n"
         "Per fold, FDE with a 95 % bootstrap interval over the test group's pedestrians (the gain is "
