@@ -17,10 +17,13 @@ those files only.
 - ``figure5``: calibration of the cross-track scale at 0, 2, 4 s for WP(b), P2 with P0(b), P1(b), P2(b).
 - ``figure6``: physical realism (non-static vehicles) of labels, WP, P2, P3, KM; Wasserstein-1 to labels.
 
-Every number comes with two 95 % bootstrap intervals, one resampling test tracks and one resampling test
-*scenes* (per-window values averaged over the seeds; the test split is 6 scenes, so the scene interval is the
-honest one for "would this hold on another recording"), and the seed spread (standard deviation of the
-per-seed means).
+- ``ethucy``: ETH/UCY pedestrians under the literature's protocol (:mod:`polycheck_model.ethucy`), when the
+  table is found (it is not shipped).
+
+Every number comes with a 95 % bootstrap interval resampling test tracks and, where the test windows sit in
+at least :data:`MIN_SCENES` scenes, one resampling test *scenes* (per-window values averaged over the
+seeds), and the seed spread (standard deviation of the per-seed means). The NGSIM test windows sit in 4
+scenes, too few to resample: Table I has a per-scene table instead.
 - Table I also has the shipped recipe's row, ``P2 + lanes + mirror``: P2 with the lane encoder, mirror
   augmentation and lane dropout 0.2 (``polycheck train --mirror``), under this page's epoch budget.
 """

@@ -460,7 +460,9 @@ class Predictor:
 
         Each scene's actors are only each other's neighbours; the result ``k`` is what
         ``predict(scenes[k], targets[k], lanes[k])`` gives (to float32 rounding of the batched matrix
-        products). One pass for a few thousand actors is several times faster than a call per scene.
+        products). It saves little time (40 scenes of 30 actors: 1.0–1.3x a call per scene, on a busy
+        machine; the inputs are still prepared scene by scene): it is for evaluation code that wants one
+        call.
 
         Args:
             scenes: per scene, its actors (histories ending at that scene's prediction time).
