@@ -13,7 +13,7 @@ Rows (``peers.py``): polycheck (the whole ``check`` call, poses from coefficient
 combination of ``pairs``, ``clearance`` and thread count), numpy SAT (vectorised, every pair-step),
 python-fcl (one ``collide`` per pair-step), shapely 2 STRtree per instant, the CommonRoad Drivability Checker
 (``OBBTrajectoryBatch`` + ``trajectories_collision_dynamic_obstacles(method="box2d")``, build and query
-timed separately and together) and, on S1, ``polycheck.reference.dense_check``. The peers start from
+timed separately and together) and, on S1, ``polycheck.testing.reference.dense_check``. The peers start from
 numpy box poses at the instants; evaluating them (the "numpy poses" row) is *not* charged to the peers.
 
 Timing: every row is run once untimed (JIT loading, verdicts), then the rows are repeated in interleaved
@@ -209,7 +209,7 @@ PEER_OUTPUTS = {
     "CommonRoad box2d": "first colliding instant per plan only",
     "CommonRoad box2d, OBB-sum swept": "first colliding interval per plan only "
     "(OBB hull of consecutive boxes)",
-    "polycheck.reference.dense_check": "pair × mode matrix + clearance + ambiguity flags "
+    "polycheck.testing.reference.dense_check": "pair × mode matrix + clearance + ambiguity flags "
     "(per-pair numpy loop)",
 }
 
@@ -232,8 +232,8 @@ PEER_SETUP = (
     "boxes).query(plan boxes, predicate='intersects')` (query).",
     "numpy SAT: the four box axes, |d·L| <= projected half extents, vectorised over (plan, slot, instant) in "
     "chunks of 4M pair-steps; touching counts.",
-    "polycheck.reference.dense_check (S1, full mode): the library's own brute-force oracle (per plan and "
-    "slot, bounding-disc skip, exact SAT and polygon distance, ambiguity flags).",
+    "polycheck.testing.reference.dense_check (S1, full mode): the library's own brute-force oracle (per "
+    "plan and slot, bounding-disc skip, exact SAT and polygon distance, ambiguity flags).",
 )
 
 
@@ -276,7 +276,7 @@ def poses_row(label: str, scene: ks.BenchScene, reps: int, times: np.ndarray | N
 
 def reference_row(label: str, scene: ks.BenchScene, reps: int) -> Row:
     def fn() -> tuple[Any, dict[str, float]]:
-        from polycheck.reference import dense_check
+        from polycheck.testing.reference import dense_check
 
         t0 = time.perf_counter()
         res = dense_check(scene.pred, scene.plans, scene.times)
@@ -285,8 +285,8 @@ def reference_row(label: str, scene: ks.BenchScene, reps: int) -> Row:
     return Row(
         f"{label}/reference",
         label,
-        "polycheck.reference.dense_check",
-        PEER_OUTPUTS["polycheck.reference.dense_check"],
+        "polycheck.testing.reference.dense_check",
+        PEER_OUTPUTS["polycheck.testing.reference.dense_check"],
         1,
         fn,
         reps,

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import polycheck
-from polycheck import reference as R
 from polycheck.predictions import SCALE_MAX, SCALE_MIN
+from polycheck.testing import reference as R
 from polycheck.testing.bounds import bounded
 
 

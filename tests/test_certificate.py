@@ -25,12 +25,12 @@ import pytest
 from hypothesis import example, given, note, settings
 from hypothesis import strategies as st
 
-from polycheck import reference as R
 from polycheck.checking import HEADING_FLOOR, check
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle
 from polycheck.testing import certificate as C
+from polycheck.testing import reference as R
 from polycheck.testing.bounds import bounded
 
 REGRESSIONS = json.loads((Path(__file__).parent / "data" / "certificate_regressions.json").read_text())

@@ -19,11 +19,11 @@ import pytest
 from hypothesis import event, given, note, settings
 from hypothesis import strategies as st
 
-from polycheck import reference as R
 from polycheck.checking import CheckResult, check
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle
+from polycheck.testing import reference as R
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "scenes"
 
@@ -66,7 +66,7 @@ def assert_against_truth(
     tol: float = 1e-3,
     static: Any = None,
 ) -> dict[str, int]:
-    """The continuous guarantee, pair by pair (:func:`polycheck.reference.audit_continuous`)."""
+    """The continuous guarantee, pair by pair (:func:`polycheck.testing.reference.audit_continuous`)."""
     audit = R.audit_continuous(
         pred, plans, res, margin=margin, plan_time_offset=offset, tol=tol, static=static
     )
@@ -380,7 +380,7 @@ def test_tunnelling_is_impossible() -> None:
 def monte_carlo(
     pred: Predictions, plans: EgoPlans, t: float, margin: float, n: int, rng: np.random.Generator
 ) -> float:
-    """P(contact) at t of plan 0 and slot (0, 0) (:func:`polycheck.reference.monte_carlo_probability`)."""
+    """P(contact) at t of plan 0 and slot (0, 0) (``polycheck.testing.reference.monte_carlo_probability``)."""
     return R.monte_carlo_probability(pred, plans, 0, 0, 0, t, margin=margin, samples=n, rng=rng)
 
 

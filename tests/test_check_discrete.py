@@ -18,17 +18,17 @@ import shapely
 from hypothesis import event, given, note, settings
 from hypothesis import strategies as st
 
-from polycheck import reference as R
 from polycheck.checking import CheckResult, check
 from polycheck.checking.fcl import check_fcl
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Circle
+from polycheck.testing import reference as R
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "scenes"
 CAP = 10.0
 
-#: random_scene flavours (see polycheck.reference.random_scene)
+#: random_scene flavours (see polycheck.testing.reference.random_scene)
 FLAVOURS: dict[str, dict[str, object]] = {
     "boxes": {},
     "waypoint actors": {"actor_kind": "waypoints"},

@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 import shapely
 
-from polycheck import reference as R
 from polycheck.checking import CheckResult, check, numba_run
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
+from polycheck.testing import reference as R
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "scenes"
 

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 import polycheck
-from polycheck import reference as R
 from polycheck.deadline import Deadline
 from polycheck.errors import Cancelled, DeadlineExceeded, Stopped
 from polycheck.shapes import Polygon
+from polycheck.testing import reference as R
 from polycheck.testing.bounds import bounded
 
 

@@ -14,7 +14,6 @@ import shapely
 from hypothesis import event, given, note, settings
 from hypothesis import strategies as st
 
-from polycheck import reference as R
 from polycheck.checking import check
 from polycheck.checking.fcl import (
     EGO_HEIGHT,
@@ -29,6 +28,7 @@ from polycheck.checking.native import check_mixed
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle, Polygon, convex_hull_ccw, is_native
+from polycheck.testing import reference as R
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "scenes"
 

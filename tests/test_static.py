@@ -12,13 +12,13 @@ from hypothesis import strategies as st
 from shapely.geometry import MultiPolygon
 from shapely.geometry import Polygon as ShapelyPolygon
 
-from polycheck import reference as R
 from polycheck.checking import check
 from polycheck.checking.fcl import check_fcl
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import MAX_NATIVE_VERTICES
 from polycheck.static import StaticObstacles, convex_pieces
+from polycheck.testing import reference as R
 from polycheck.testing.bounds import bounded
 
 

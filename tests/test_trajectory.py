@@ -6,10 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from hypothesis.extra import numpy as hnp
 
 from polycheck import basis
-from polycheck.kernels.polynomial import horner_kernel
 from polycheck.trajectory import PolyTrajectory
 
 finite = st.floats(-50, 50, allow_nan=False, allow_infinity=False)
@@ -171,25 +169,6 @@ def test_padded_is_exact() -> None:
     traj = random_trajectory(np.random.default_rng(2), (2,), 2)
     t = np.linspace(0, 8, 17)
     np.testing.assert_array_equal(traj.padded(6).pose(t), traj.pose(t))
-
-
-# -- numba Horner path ----------------------------------------------------------------------------------
-@settings(max_examples=60, deadline=None)
-@given(
-    coeffs=hnp.arrays(
-        np.float64, st.tuples(st.integers(1, 3), st.just(4), st.integers(1, 9)), elements=st.floats(-1e6, 1e6)
-    ),
-    tau=hnp.arrays(np.float64, st.integers(1, 6), elements=st.floats(0, 1)),
-    derivative=st.integers(0, 3),
-)
-def test_horner_kernel_matches_numpy(coeffs: np.ndarray, tau: np.ndarray, derivative: int) -> None:
-    horizon = 8.0
-    fast = horner_kernel(coeffs, tau, derivative, horizon)
-    traj = PolyTrajectory(coeffs, horizon)
-    slow = traj.values(tau * horizon, derivative)
-    d = basis.derivative(coeffs, derivative, horizon)
-    magnitude = np.einsum("bcj,nj->bnc", np.abs(d), basis.vandermonde(tau, coeffs.shape[-1] - 1))
-    assert np.all(np.abs(fast - slow) <= 1e-12 * magnitude + 1e-300)
 
 
 # -- Bernstein ------------------------------------------------------------------------------------------

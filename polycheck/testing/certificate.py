@@ -11,7 +11,7 @@ polynomial heading above :data:`polycheck.checking.HEADING_FLOOR`):
 
 The oracle shares no code with the kernels: poses from the public evaluators
 (:meth:`polycheck.Predictions.trajectory`, :meth:`polycheck.EgoPlans.box_pose`), geometry from numpy
-separating axes and shapely (:mod:`polycheck.reference`), contacts by dense sampling and bisection.
+separating axes and shapely (:mod:`polycheck.testing.reference`), contacts by dense sampling and bisection.
 
 :data:`FAMILIES` are adversarial scene generators aimed at the cases that broke the certificate: (s, c)
 means passing close to the origin inside a slab (a pedestrian turning round, a vehicle whose predicted
@@ -31,12 +31,12 @@ from typing import Any, Final
 
 import numpy as np
 
-from polycheck import reference as R
 from polycheck._typing import NDArrayFloat
 from polycheck.checking import HEADING_FLOOR, CheckResult, check
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle, Compound, Polygon, Shape, bounding_radius
+from polycheck.testing import reference as R
 
 NDArrayComplex = np.ndarray[Any, np.dtype[np.complex128]]
 
