@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Final
 
@@ -212,18 +212,10 @@ class Windows:
                 first.config.neighbours,
             ):
                 raise ValueError(f"parts[{i}]: history / horizon / neighbour slots differ from parts[0]'s")
-        names = (
-            "history",
-            "future",
-            "neighbours",
-            "neighbour_mask",
-            "neighbour_extent",
-            "extent",
-            "agent_type",
-            "has_heading",
-            "origin",
-            "t0",
-        )
+        # every per-window array field; the track index, the keys, the config and the lanes are joined apart
+        names = [
+            f.name for f in fields(Windows) if f.name not in ("track", "keys", "config", "lanes", "lane_mask")
+        ]
         arrays = {n: np.concatenate([getattr(w, n) for w in parts]) for n in names}
         offsets = np.cumsum([0] + [len(w.keys) for w in parts[:-1]])
         track = np.concatenate([w.track + o for w, o in zip(parts, offsets, strict=True)])

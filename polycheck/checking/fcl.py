@@ -64,7 +64,7 @@ import numpy as np
 
 from polycheck._typing import ArrayLike, NDArrayBool, NDArrayFloat, NDArrayInt
 from polycheck.checking.numba_run import check_native
-from polycheck.checking.request import validate
+from polycheck.checking.request import require_scales, validate
 from polycheck.checking.result import CheckResult
 from polycheck.deadline import Deadline
 from polycheck.plans import EgoPlans
@@ -867,15 +867,8 @@ def check_fcl(
     instants, offset, m, conf, minp, tolerance, cap = validate(
         pred, plans, times, plan_time_offset, margin, confidence, min_probability, tol, clearance_cap
     )
+    require_scales(pred, minp, conf is not None, probability)
     part: NDArrayBool = np.asarray(pred.participating(minp), dtype=bool)
-    for flag, name in ((conf is not None, "confidence"), (probability, "probability")):
-        missing = part & ~pred._has_scale
-        if flag and missing.any():
-            bad_actor, bad_mode = (int(i) for i in np.argwhere(missing)[0])
-            raise ValueError(
-                f"{name}: actor {bad_actor} ({pred.ids[bad_actor]!r}) mode {bad_mode} has no scales "
-                "(log_scale/scales)"
-            )
     pieces, owner = static_pieces(static)
     kappa = 0.0 if conf is None else -math.log1p(-conf)
     horizon = float(pred.horizon)

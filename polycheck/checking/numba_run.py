@@ -16,7 +16,7 @@ import numpy as np
 
 from polycheck._typing import NDArrayFloat, NDArrayInt
 from polycheck._validation import as_scalar
-from polycheck.checking.request import threads_of
+from polycheck.checking.request import require_scales, threads_of
 from polycheck.checking.result import CheckResult
 from polycheck.deadline import Deadline, flag_of
 from polycheck.plans import EgoPlans
@@ -73,13 +73,7 @@ def check_native(
     offset, conf, minp = plan_time_offset, confidence, min_probability
     pieces, owner = static_pieces(static)
     kappa = 0.0 if conf is None else -math.log1p(-conf)
-    for flag, name in ((conf is not None, "confidence"), (probability, "probability")):
-        part = pred.participating(minp) & ~pred._has_scale
-        if flag and part.any():
-            a, mode = (int(i) for i in np.argwhere(part)[0])
-            raise ValueError(
-                f"{name}: actor {a} ({pred.ids[a]!r}) mode {mode} has no scales (log_scale/scales)"
-            )
+    require_scales(pred, minp, conf is not None, probability)
     scene = build_scene(pred, plans, offset, minp, pieces, kappa)
     n_threads = threads_of(threads)
     timing: dict[str, float] = {"prepare": 1e3 * (time.perf_counter() - started)}

@@ -80,6 +80,21 @@ def options(pred: Any, plans: Any, **kwargs: Any) -> dict[str, Any]:
     return out
 
 
+def require_scales(pred: Predictions, min_probability: float, confidence: bool, probability: bool) -> None:
+    """``confidence`` margins and ``probability`` need Laplace scales on every participating mode.
+
+    Raises:
+        ValueError: the first participating (actor, mode) without scales, named, for the option asked.
+    """
+    missing = np.asarray(pred.participating(min_probability), dtype=bool) & ~pred._has_scale
+    for flag, name in ((confidence, "confidence"), (probability, "probability")):
+        if flag and missing.any():
+            a, mode = (int(i) for i in np.argwhere(missing)[0])
+            raise ValueError(
+                f"{name}: actor {a} ({pred.ids[a]!r}) mode {mode} has no scales (log_scale/scales)"
+            )
+
+
 def threads_of(threads: int | None) -> int:
     """The numba threads a check may use: ``threads`` capped at the cores (None: the cores).
 
@@ -227,4 +242,4 @@ def _check_heading_floor(pred: Predictions, plans: EgoPlans) -> None:
         plans._heading_floor_ok = True  # type: ignore[attr-defined]
 
 
-__all__ = ["CHECK_DEFAULTS", "HEADING_FLOOR", "options", "threads_of", "validate"]
+__all__ = ["CHECK_DEFAULTS", "HEADING_FLOOR", "options", "require_scales", "threads_of", "validate"]
