@@ -138,7 +138,12 @@ def run_rows(rows: list[Row], label: str) -> None:
 
 
 def polycheck_outputs(
-    continuous: bool, pairs: bool, clearance: bool, probability: bool = False, n_steps: int = 80
+    continuous: bool,
+    pairs: bool,
+    clearance: bool,
+    probability: bool = False,
+    n_steps: int = 80,
+    fresh: bool = True,
 ) -> str:
     out = "certified continuous" if continuous else f"discrete, {n_steps} instants"
     out += ": pair matrix (first contact per plan × actor)" if pairs else ": first contact per plan only"
@@ -146,7 +151,10 @@ def polycheck_outputs(
         out += " + clearance"
     if probability:
         out += " + probability (lower bound)"
-    return out + "; poses from coefficients inside the call"
+    if not fresh:
+        return out + "; re-check of the same Predictions / EgoPlans objects (their tables cached)"
+    return out + "; Predictions + EgoPlans built from the numpy arrays inside the timing, poses from coefficients"
+
 
 
 def polycheck_row(
@@ -158,41 +166,51 @@ def polycheck_row(
     threads: int,
     reps: int,
     probability: bool = False,
+    fresh: bool = True,
 ) -> Row:
+    """A polycheck row. ``fresh``: every timed call builds ``Predictions`` / ``EgoPlans`` from the scene's
+    numpy arrays first, as a planner does each cycle (the peers, too, start from numpy poses); otherwise it
+    re-checks the scene's cached objects (key suffix ``/cached``)."""
     times = None if continuous else scene.times
+    build = scene.build
+    assert build is not None
 
     def fn() -> tuple[Any, dict[str, float]]:
         t0 = time.perf_counter()
+        pred, plans = build() if fresh else (scene.pred, scene.plans)
+        t1 = time.perf_counter()
         res = check(
-            scene.pred,
-            scene.plans,
+            pred,
+            plans,
             times=times,
             pairs=pairs,
             clearance=clearance,
             threads=threads,
             probability=probability,
         )
-        total = 1e3 * (time.perf_counter() - t0)
-        return res, {"total": total, **{f"timing_ms.{k}": float(v) for k, v in res.timing_ms.items()}}
+        t2 = time.perf_counter()
+        phases = {"total": 1e3 * (t2 - t0), "build": 1e3 * (t1 - t0), "check": 1e3 * (t2 - t1)}
+        return res, {**phases, **{f"timing_ms.{k}": float(v) for k, v in res.timing_ms.items()}}
 
     mode = "continuous" if continuous else "discrete"
-    key = f"{label}/polycheck/{mode}/pairs={pairs}/clearance={clearance}/prob={probability}/t{threads}"
+    key = pc_key(label, mode, pairs, clearance, threads, probability) + ("" if fresh else "/cached")
     method = (
         f"polycheck {mode}"
         + (" probability=True" if probability else "")
         + f" (pairs={pairs}, clearance={clearance})"
+        + ("" if fresh else ", re-check of cached objects")
     )
     return Row(
         key,
         label,
         method,
-        polycheck_outputs(continuous, pairs, clearance, probability, len(scene.times)),
+        polycheck_outputs(continuous, pairs, clearance, probability, len(scene.times), fresh),
         threads,
         fn,
         reps,
         kind="polycheck",
         mode=mode,
-        config={"pairs": pairs, "clearance": clearance, "probability": probability},
+        config={"pairs": pairs, "clearance": clearance, "probability": probability, "fresh": fresh},
     )
 
 
@@ -458,6 +476,8 @@ def section_s1(scene: ks.BenchScene, parts: set[str], threads: list[int], quick:
                 if want_s1 or (clearance is False):  # S1c needs the discrete rows it compares with
                     rows.append(polycheck_row(scene, "S1", False, pairs, clearance, t, fast))
     if want_s1:
+        for t in threads:  # the cached re-check beside the published (fresh) row: what the caches save
+            rows.append(polycheck_row(scene, "S1", False, False, False, t, fast, fresh=False))
         rows.append(poses_row("S1", scene, fast))
         rows.append(peer_row("S1", "numpy SAT", lambda: peers.run_numpy_sat(inp), fast, True, threads))
         rows.append(
@@ -486,6 +506,7 @@ def section_s1(scene: ks.BenchScene, parts: set[str], threads: list[int], quick:
                     row = polycheck_row(scene, "S1c", True, pairs, clearance, t, fast)
                     row.compare = {t: pc_key("S1", "discrete", pairs, False, t)}
                     rows.append(row)
+        rows.append(polycheck_row(scene, "S1c", True, False, False, min(threads), fast, fresh=False))
         swept_times = np.arange(0, 81) / 10.0
         swept_inp = peers.peer_input(swept_times, **scene.arrays)
         swept = peer_row(
@@ -513,6 +534,8 @@ def section_s2(scene: ks.BenchScene, threads: list[int], quick: bool) -> Section
                 rows.append(polycheck_row(scene, "S2", True, pairs, True, t, 1 if quick else slow))
             rows.append(polycheck_row(scene, "S2", False, pairs, False, t, fast))
     rows.append(polycheck_row(scene, "S2", True, True, False, top, 1 if quick else slow, probability=True))
+    for pairs in (True, False):
+        rows.append(polycheck_row(scene, "S2", True, pairs, False, top, fast, fresh=False))
     inp = scene.peer_input()
     rows.append(poses_row("S2", scene, fast))
     rows.append(peer_row("S2", "CommonRoad box2d", lambda: peers.run_commonroad(inp), fast, False, threads))

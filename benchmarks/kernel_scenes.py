@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import collections
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,8 @@ class BenchScene:
         ref_first_10hz, ref_first_1khz: (P,) first collision time per plan (NaN = none), or None.
         ref_pairs_10hz, ref_pairs_1khz: number of colliding (plan, actor) pairs, or None.
         info: how the scene was made (goes into the JSON).
+        build: makes ``(pred, plans)`` afresh from the scene's numpy arrays, as a planner does every
+            cycle (the timed rows call it; ``pred`` / ``plans`` above are the cached objects).
     """
 
     name: str
@@ -54,6 +57,7 @@ class BenchScene:
     ref_pairs_10hz: int | None = None
     ref_pairs_1khz: int | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    build: Callable[[], tuple[Predictions, EgoPlans]] | None = None
 
     @property
     def n_plans(self) -> int:
@@ -78,10 +82,13 @@ def _npz_scene(name: str, file: str, reference: str) -> BenchScene:
     if "log_scale" in data.files:
         kwargs = {"log_scale": data["log_scale"], "scale_frame": data["scale_frame"]}
     horizon = float(data["horizon"])
-    pred = Predictions(data["mean"], data["prob"], data["extent"], horizon, **kwargs)
-    plans = EgoPlans.from_waypoints(
-        data["ego_times"], data["ego_poses"], data["ego_extent"], float(data["ref_offset"])
-    )
+    mean, prob, extent = data["mean"], data["prob"], data["extent"]
+    ego = (data["ego_times"], data["ego_poses"], data["ego_extent"], float(data["ref_offset"]))
+
+    def build() -> tuple[Predictions, EgoPlans]:
+        return Predictions(mean, prob, extent, horizon, **kwargs), EgoPlans.from_waypoints(*ego)
+
+    pred, plans = build()
     arrays = {
         "ego_times": data["ego_times"],
         "ego_poses": data["ego_poses"],
@@ -103,6 +110,7 @@ def _npz_scene(name: str, file: str, reference: str) -> BenchScene:
         ref_pairs_10hz=ref.get("pairs_10hz"),
         ref_pairs_1khz=ref.get("pairs_1khz"),
         info={"source": str(SCENES / file), "reference": str(SCENES / reference)},
+        build=build,
     )
 
 
@@ -131,8 +139,13 @@ def scene_s2x5(s2: BenchScene) -> BenchScene:
         tiles.append(tile)
     tiled = np.concatenate(tiles)
     arrays = dict(s2.arrays, ego_poses=tiled)
-    plans = EgoPlans.from_waypoints(arrays["ego_times"], tiled, arrays["ego_extent"], arrays["ref_offset"])
+    ego = (arrays["ego_times"], tiled, arrays["ego_extent"], arrays["ref_offset"])
+    plans = EgoPlans.from_waypoints(*ego)
     n = poses.shape[0]
+    assert s2.build is not None
+
+    def build() -> tuple[Predictions, EgoPlans]:
+        return s2.build()[0], EgoPlans.from_waypoints(*ego)  # type: ignore[misc]
     return BenchScene(
         "S2x5",
         s2.pred,
@@ -144,6 +157,7 @@ def scene_s2x5(s2: BenchScene) -> BenchScene:
             f"plans [0, {n}) are S2 itself",
             "copy0_plans": n,
         },
+        build=build,
     )
 
 
@@ -211,7 +225,8 @@ def scene_s3(n_lateral: int = 20, n_speed: int = 15, horizon: float = 8.0) -> Be
     poses = np.stack([f.poses for f in actors])[:, None]  # (A, 1, K, 3)
     extent = np.array([[f.length, f.width] for f in actors])
     prob = np.ones((len(actors), 1))
-    pred = Predictions.from_waypoints(rel, poses, prob, extent, ids=[f.track_id for f in actors])
+    ids = [f.track_id for f in actors]
+    pred = Predictions.from_waypoints(rel, poses, prob, extent, ids=ids)
     # ego plans: speed scalings × lateral offsets of the ego's recorded path
     xy, yaw = ego.poses[:, :2], np.unwrap(ego.poses[:, 2])
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
@@ -229,6 +244,13 @@ def scene_s3(n_lateral: int = 20, n_speed: int = 15, horizon: float = 8.0) -> Be
             i += 1
     ego_extent = np.array([ego.length, ego.width])
     plans = EgoPlans.from_waypoints(rel, plan_poses, ego_extent, 0.0)
+
+    def build() -> tuple[Predictions, EgoPlans]:
+        return (
+            Predictions.from_waypoints(rel, poses, prob, extent, ids=ids),
+            EgoPlans.from_waypoints(rel, plan_poses, ego_extent, 0.0),
+        )
+
     arrays = {
         "ego_times": rel,
         "ego_poses": plan_poses,
@@ -253,7 +275,7 @@ def scene_s3(n_lateral: int = 20, n_speed: int = 15, horizon: float = 8.0) -> Be
         "ego_neighbours_25m": int(neighbours[ego_i]),
         "plans": f"{n_speed} speed scalings in [0.5, 1.5] × {n_lateral} lateral offsets in [-3, 3] m",
     }
-    return BenchScene("S3", pred, plans, TIMES_10HZ, arrays, info=info)
+    return BenchScene("S3", pred, plans, TIMES_10HZ, arrays, info=info, build=build)
 
 
 def dense_reference(scene: BenchScene, hz: float = 1000.0, chunk_elements: int = 4_000_000) -> np.ndarray:

@@ -16,6 +16,7 @@ import numpy as np
 from polycheck import basis
 from polycheck._typing import ArrayLike, NDArrayFloat, NDArrayInt
 from polycheck._validation import as_float_array, first_true_index, format_index, readonly
+from polycheck.kernels.tables import scan_waypoints
 
 POLY, WAYPOINTS = 0, 1
 
@@ -28,6 +29,34 @@ def _per_plan(name: str, value: ArrayLike, n_plans: int, trailing: tuple[int, ..
         raise ValueError(
             f"{name}: expected shape {trailing or '()'} or {(n_plans, *trailing)}, got {arr.shape}"
         ) from exc
+
+
+def _scan(times: ArrayLike, poses: ArrayLike) -> tuple[NDArrayFloat, NDArrayFloat, NDArrayInt] | None:
+    """:func:`~polycheck.kernels.tables.scan_waypoints` of plans without ``end_time``: their padded,
+    unwrapped tables, or None for anything the checked path must look at (and name)."""
+    try:
+        p, t = np.asarray(poses), np.asarray(times)
+    except (ValueError, TypeError):
+        return None
+    if p.dtype.kind not in "iuf" or t.dtype.kind not in "iuf" or p.ndim != 3 or p.shape[-1] != 3:
+        return None
+    n_plans, n_points = p.shape[:2]
+    if n_plans == 0 or n_points == 0:
+        return None
+    if t.shape == (n_points,):
+        t = t.reshape(1, n_points)
+    elif t.shape != (n_plans, n_points):
+        return None
+    out_t, out_p = np.empty((n_plans, n_points)), np.empty((n_plans, n_points, 3))
+    count = np.empty(n_plans, dtype=np.int64)
+    ok = scan_waypoints(
+        np.ascontiguousarray(t, dtype=np.float64),
+        np.ascontiguousarray(p, dtype=np.float64),
+        out_t,
+        out_p,
+        count,
+    )
+    return (out_t, out_p, count) if ok else None
 
 
 class EgoPlans:
@@ -81,6 +110,12 @@ class EgoPlans:
             end_time: optional ``(P,)`` s: plans shorter than K end there; waypoints after it may be NaN
                 (padding). Without it, trailing all-NaN waypoints mark the end.
         """
+        if end_time is None:  # the planner's cycle: one compiled pass when the input is valid
+            fast = _scan(times, poses)
+            if fast is not None:
+                wp_times, wp_poses, count = fast
+                ext, offset = cls._common(extent, ref_offset, count.shape[0])
+                return cls._waypoint_batch(wp_times, wp_poses, count, ext, offset, None)
         pose_arr = as_float_array("poses", poses, finite=True, allow_nan=True)
         if pose_arr.ndim != 3 or pose_arr.shape[-1] != 3:
             raise ValueError(f"poses: expected shape (P, K, 3), got {pose_arr.shape}")
@@ -138,7 +173,6 @@ class EgoPlans:
                 f"times[{p}, {i + 1}] = {float(t[p, i + 1])!r} s: expected strictly increasing times"
             )
         last = count - 1
-        rows = np.arange(n_plans)
         if (count == n_points).all():  # the common case: no padding
             wp_times = np.array(t, dtype=np.float64)
             wp_poses = np.array(pose_arr, dtype=np.float64)
@@ -149,9 +183,23 @@ class EgoPlans:
                 np.where(inside[:, :, None], pose_arr, 0.0), gather[:, :, None], axis=1
             )
         wp_poses[:, :, 2] = np.unwrap(wp_poses[:, :, 2], axis=1)  # shortest arc between waypoints
+        return cls._waypoint_batch(wp_times, wp_poses, count, ext, offset, None if end_time is None else ends)
+
+    @classmethod
+    def _waypoint_batch(
+        cls,
+        wp_times: NDArrayFloat,
+        wp_poses: NDArrayFloat,
+        count: NDArrayInt,
+        ext: NDArrayFloat,
+        offset: NDArrayFloat,
+        ends: NDArrayFloat | None,
+    ) -> EgoPlans:
+        """The plans of validated, padded, unwrapped waypoint tables (``count`` waypoints each)."""
+        n_plans = count.shape[0]
         start = wp_times[:, 0].copy()
-        end = wp_times[rows, last].copy()
-        if end_time is not None:
+        end = wp_times[np.arange(n_plans), count - 1].copy()
+        if ends is not None:
             early = ends < start
             if early.any():
                 p = int(np.flatnonzero(early)[0])

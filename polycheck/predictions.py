@@ -236,18 +236,25 @@ class Predictions:
         _check_probabilities(prob_arr)
         if shapes is not None and len(shapes) != n_actors:
             raise ValueError(f"shapes: expected {n_actors} entries, got {len(shapes)}")
-        shape_list: list[Shape] = []
         ext = as_float_array("extent", extent, shape=(n_actors, 2), copy=True)
-        for a in range(n_actors):
-            given = None if shapes is None else shapes[a]
-            if given is None:
-                if not (ext[a] > 0).all():
-                    j = int(np.flatnonzero(~(ext[a] > 0))[0])
-                    raise ValueError(f"extent[{a}, {j}] = {float(ext[a, j])!r}: expected > 0 (metres)")
-                shape_list.append(Box(float(ext[a, 0]), float(ext[a, 1])))
-            else:
-                shape_list.append(as_shape(f"shapes[{a}]", given))
-                ext[a] = extent_of(shape_list[-1])
+        shape_list: list[Shape] | None = None  # None: every actor is the box of its extent (built lazily)
+        if shapes is None or all(given is None for given in shapes):
+            bad = ~(ext > 0)
+            if bad.any():
+                a, j = first_true_index(bad)
+                raise ValueError(f"extent[{a}, {j}] = {float(ext[a, j])!r}: expected > 0 (metres)")
+        else:
+            shape_list = []
+            for a in range(n_actors):
+                given = shapes[a]
+                if given is None:
+                    if not (ext[a] > 0).all():
+                        j = int(np.flatnonzero(~(ext[a] > 0))[0])
+                        raise ValueError(f"extent[{a}, {j}] = {float(ext[a, j])!r}: expected > 0 (metres)")
+                    shape_list.append(Box(float(ext[a, 0]), float(ext[a, 1])))
+                else:
+                    shape_list.append(as_shape(f"shapes[{a}]", given))
+                    ext[a] = extent_of(shape_list[-1])
         frame = (
             np.zeros(n_actors)
             if scale_frame is None
@@ -265,7 +272,7 @@ class Predictions:
             raise ValueError("ids: expected unique actor ids")
         self._prob = prob_arr
         self._extent = ext
-        self._shapes = tuple(shape_list)
+        self._shapes: tuple[Shape, ...] | None = None if shape_list is None else tuple(shape_list)
         self._scale_frame = frame
         self._ids = tuple(id_list)
 
@@ -521,7 +528,7 @@ class Predictions:
             np.concatenate([p._extent for p in sets]),
             np.concatenate([p._scale_frame for p in sets]),
             [i for p in sets for i in p._ids],
-            [s for p in sets for s in p._shapes],
+            None if all(p._shapes is None for p in sets) else [s for p in sets for s in p.shapes],
             sum(p.n_actors for p in sets),
             n_modes,
         )
@@ -598,7 +605,14 @@ class Predictions:
     @property
     def shapes(self) -> tuple[Shape, ...]:
         """The A body-frame shapes."""
+        if self._shapes is None:  # boxes of the extents, made on first use (a check does not need them)
+            self._shapes = tuple(Box(float(length), float(width)) for length, width in self._extent)
         return self._shapes
+
+    @property
+    def boxes_only(self) -> bool:
+        """Whether every actor is the centred box of its ``extent`` (no shape was given)."""
+        return self._shapes is None or all(type(shape) is Box for shape in self._shapes)
 
     @property
     def kind(self) -> NDArrayInt:
@@ -656,7 +670,7 @@ class Predictions:
             self._extent[idx],
             self._scale_frame[idx],
             [self._ids[i] for i in idx],
-            [self._shapes[i] for i in idx],
+            None if self._shapes is None else [self._shapes[i] for i in idx],
             len(idx),
             self.n_modes,
         )

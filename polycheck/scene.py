@@ -6,18 +6,31 @@ new specialisation for every other dtype or layout), so the kernels never see Py
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from polycheck._typing import NDArrayFloat, NDArrayInt
 from polycheck.kernels.motion import pack_movers
+from polycheck.kernels.tables import median_split_groups
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle, Polygon, Shape, convex_hull_ccw
 
 MoverTable = tuple[NDArrayInt, NDArrayFloat, NDArrayFloat, NDArrayFloat]
+#: pstart, vstart, prad, verts, arho, ahull, ahull_n, ahull_r, acrho, abox (see :class:`_SlotTables`)
+ShapeArrays = tuple[
+    NDArrayInt,
+    NDArrayInt,
+    NDArrayFloat,
+    NDArrayFloat,
+    NDArrayFloat,
+    NDArrayFloat,
+    NDArrayInt,
+    NDArrayFloat,
+    NDArrayFloat,
+    NDArrayFloat,
+]
 
 
 @dataclass
@@ -87,25 +100,87 @@ class _SlotTables:
     sact: NDArrayInt
     sstart: NDArrayFloat
     send: NDArrayFloat
-    shapes: tuple[
-        NDArrayInt,
-        NDArrayInt,
-        NDArrayFloat,
-        NDArrayFloat,
-        NDArrayFloat,
-        NDArrayFloat,
-        NDArrayInt,
-        NDArrayFloat,
-        NDArrayFloat,
-        NDArrayFloat,
-    ]  # pstart, vstart, prad, verts, arho, ahull, ahull_n,
-    # ahull_r, acrho, abox
+    shapes: ShapeArrays
     lsc: NDArrayFloat
     lsdeg: NDArrayInt
     wsc: NDArrayFloat
     hasconf: NDArrayFloat
     aframe: NDArrayFloat
     poly_horizon: float
+
+
+def _shape_arrays(
+    pred: Predictions, static_pieces: list[tuple[NDArrayFloat, float]], n_all: int
+) -> ShapeArrays:
+    """The kernels' piece tables (see :class:`_SlotTables`) of the actors' shapes, then the static pieces."""
+    cached_shapes = getattr(pred, "_shape_cache", None)
+    if cached_shapes is None:
+        cached_shapes = _shape_tables(pred.shapes)
+        pred._shape_cache = cached_shapes  # type: ignore[attr-defined]
+    pieces = list(cached_shapes[0]) + [
+        [(np.ascontiguousarray(core, dtype=np.float64), float(r))] for core, r in static_pieces
+    ]
+    hulls = list(cached_shapes[1]) + [core for core, _ in static_pieces]
+    counts = np.array([len(plist) for plist in pieces], dtype=np.int64)
+    pstart = np.zeros(n_all + 1, dtype=np.int64)
+    pstart[1:] = np.cumsum(counts)
+    flat = [piece for plist in pieces for piece in plist]
+    sizes = np.array([len(core) for core, _ in flat], dtype=np.int64)
+    vstart = np.zeros(len(flat) + 1, dtype=np.int64)
+    vstart[1:] = np.cumsum(sizes)
+    verts = np.ascontiguousarray(np.concatenate([core for core, _ in flat])) if flat else np.zeros((1, 2))
+    prad = np.array([r for _, r in flat]) if flat else np.zeros(1)
+    owner = np.repeat(np.repeat(np.arange(n_all), counts), sizes)
+    norms = np.hypot(verts[:, 0], verts[:, 1]) if flat else np.zeros(1)
+    arho = np.zeros(max(n_all, 1))
+    acrho = np.zeros(max(n_all, 1))
+    hull_r = np.zeros(max(n_all, 1))
+    if flat:
+        np.maximum.at(arho, owner, norms + np.repeat(prad, sizes))
+        np.maximum.at(acrho, owner, norms)
+        np.maximum.at(hull_r, np.repeat(np.arange(n_all), counts), prad)
+    hmax = max((len(h) for h in hulls), default=1)
+    ahull = np.zeros((max(n_all, 1), max(hmax, 1), 2))
+    ahull_n = np.zeros(max(n_all, 1), dtype=np.int64)
+    for a, h in enumerate(hulls):
+        ahull[a, : len(h)] = h
+        ahull_n[a] = len(h)
+    abox = np.zeros((max(n_all, 1), 2))  # plain centred boxes take the kernels' fast path
+    for a, shape in enumerate(pred.shapes):
+        if isinstance(shape, Box):
+            abox[a] = (shape.length / 2.0, shape.width / 2.0)
+    return pstart, vstart, prad, verts, arho, ahull, ahull_n, hull_r, acrho, abox
+
+
+def _box_arrays(extent: NDArrayFloat) -> ShapeArrays:
+    """:func:`_shape_arrays` of actors that are all centred boxes ``extent (A, 2)`` and no static piece,
+    vectorised (a planner's fresh predictions: no shape objects are made)."""
+    n = extent.shape[0]
+    half = extent / 2.0
+    signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])  # CCW from front-left
+    corners = signs[None, :, :] * half[:, None, :]  # (A, 4, 2)
+    rho = np.hypot(half[:, 0], half[:, 1])
+    m = max(n, 1)
+    ahull = np.zeros((m, 4 if n else 1, 2))
+    if n:
+        ahull[:n] = corners
+    ahull_n = np.zeros(m, dtype=np.int64)
+    ahull_n[:n] = 4
+    arho, abox = np.zeros(m), np.zeros((m, 2))
+    arho[:n], abox[:n] = rho, half
+    verts = np.ascontiguousarray(corners.reshape(-1, 2)) if n else np.zeros((1, 2))
+    return (
+        np.arange(n + 1, dtype=np.int64),
+        4 * np.arange(n + 1, dtype=np.int64),
+        np.zeros(max(n, 1)),
+        verts,
+        arho,
+        ahull,
+        ahull_n,
+        np.zeros(m),
+        arho.copy(),
+        abox,
+    )
 
 
 def _slot_tables(pred: Predictions, static_pieces: list[tuple[NDArrayFloat, float]]) -> _SlotTables:
@@ -144,42 +219,11 @@ def _slot_tables(pred: Predictions, static_pieces: list[tuple[NDArrayFloat, floa
     sact = np.repeat(np.arange(n_all, dtype=np.int64), n_modes)
     mover = pack_movers(kind, coef, T, np.zeros(n_slots), wt, wp, wc)
 
-    cached_shapes = getattr(pred, "_shape_cache", None)
-    if cached_shapes is None:
-        cached_shapes = _shape_tables(pred.shapes)
-        pred._shape_cache = cached_shapes  # type: ignore[attr-defined]
-    pieces = list(cached_shapes[0]) + [
-        [(np.ascontiguousarray(core, dtype=np.float64), float(r))] for core, r in static_pieces
-    ]
-    hulls = list(cached_shapes[1]) + [core for core, _ in static_pieces]
-    counts = np.array([len(plist) for plist in pieces], dtype=np.int64)
-    pstart = np.zeros(n_all + 1, dtype=np.int64)
-    pstart[1:] = np.cumsum(counts)
-    flat = [piece for plist in pieces for piece in plist]
-    sizes = np.array([len(core) for core, _ in flat], dtype=np.int64)
-    vstart = np.zeros(len(flat) + 1, dtype=np.int64)
-    vstart[1:] = np.cumsum(sizes)
-    verts = np.ascontiguousarray(np.concatenate([core for core, _ in flat])) if flat else np.zeros((1, 2))
-    prad = np.array([r for _, r in flat]) if flat else np.zeros(1)
-    owner = np.repeat(np.repeat(np.arange(n_all), counts), sizes)
-    norms = np.hypot(verts[:, 0], verts[:, 1]) if flat else np.zeros(1)
-    arho = np.zeros(max(n_all, 1))
-    acrho = np.zeros(max(n_all, 1))
-    hull_r = np.zeros(max(n_all, 1))
-    if flat:
-        np.maximum.at(arho, owner, norms + np.repeat(prad, sizes))
-        np.maximum.at(acrho, owner, norms)
-        np.maximum.at(hull_r, np.repeat(np.arange(n_all), counts), prad)
-    hmax = max((len(h) for h in hulls), default=1)
-    ahull = np.zeros((max(n_all, 1), max(hmax, 1), 2))
-    ahull_n = np.zeros(max(n_all, 1), dtype=np.int64)
-    for a, h in enumerate(hulls):
-        ahull[a, : len(h)] = h
-        ahull_n[a] = len(h)
-    abox = np.zeros((max(n_all, 1), 2))  # plain centred boxes take the kernels' fast path
-    for a, shape in enumerate(pred.shapes):
-        if isinstance(shape, Box):
-            abox[a] = (shape.length / 2.0, shape.width / 2.0)
+    shape_arrays = (
+        _box_arrays(pred._extent)
+        if pred.boxes_only and not static_pieces
+        else _shape_arrays(pred, static_pieces, n_all)
+    )
 
     # confidence regions and probabilities: position log-scales (polynomial slots) or waypoint scales
     ks = pred._log_scale.shape[-1] if pred._log_scale is not None else 1
@@ -211,7 +255,7 @@ def _slot_tables(pred: Predictions, static_pieces: list[tuple[NDArrayFloat, floa
         sact,
         sstart,
         send,
-        (pstart, vstart, prad, verts, arho, ahull, ahull_n, hull_r, acrho, abox),
+        shape_arrays,
         lsc,
         lsdeg,
         wsc,
@@ -288,8 +332,9 @@ def build_scene(
 def plan_groups(plans: EgoPlans, offset: float, group_size: int = 16) -> tuple[NDArrayInt, NDArrayInt]:
     """Order plans into spatially close groups for the broad phase: ``(groups (G + 1,), order (P,))``.
 
-    Recursive median splits (a k-d tree) of each plan's reference positions at its middle and its end,
-    until a group holds at most ``group_size`` plans. Any grouping is correct; close groups prune more.
+    Recursive median splits (a k-d tree, :func:`polycheck.kernels.tables.median_split_groups`) of each
+    plan's reference positions at its middle and its end, until a group holds at most ``group_size``
+    plans. Any grouping is correct; close groups prune more.
     """
     cached = getattr(plans, "_group_cache", None)
     if cached is not None and cached[0] == group_size:
@@ -311,22 +356,9 @@ def plan_groups(plans: EgoPlans, offset: float, group_size: int = 16) -> tuple[N
         powers = 0.5 ** np.arange(size)
         feats[rows, 0:2] = plans._mean[rows, :2] @ powers
         feats[rows, 2:4] = plans._mean[rows, :2].sum(axis=-1)
-    bounds: list[int] = [0]
-    order: list[int] = []
-
-    def split(idx: NDArrayInt) -> None:
-        if len(idx) <= group_size:
-            order.extend(int(i) for i in idx)
-            bounds.append(len(order))
-            return
-        f = feats[idx]
-        axis = int(np.argmax(f.max(axis=0) - f.min(axis=0)))
-        ranked = idx[np.argsort(f[:, axis], kind="stable")]
-        half = math.ceil(len(ranked) / 2 / group_size) * group_size  # keep groups full
-        split(ranked[:half])
-        split(ranked[half:])
-
-    split(np.arange(n))
-    result = np.array(bounds, dtype=np.int64), np.array(order, dtype=np.int64)
+    order = np.empty(n, dtype=np.int64)
+    bounds = np.empty(n + 1, dtype=np.int64)
+    n_groups = median_split_groups(feats, group_size, order, bounds)
+    result = bounds[: n_groups + 1].copy(), order
     plans._group_cache = (group_size, *result)  # type: ignore[attr-defined]
     return result

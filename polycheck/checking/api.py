@@ -169,7 +169,9 @@ def check(
         return check_fcl(pred, plans, **validated)
     non_native = getattr(pred, "_non_native", None)  # shapes are immutable: decided once per prediction set
     if non_native is None:
-        non_native = [a for a, shape in enumerate(pred.shapes) if not is_native(shape)]
+        non_native = (
+            [] if pred.boxes_only else [a for a, shape in enumerate(pred.shapes) if not is_native(shape)]
+        )
         pred._non_native = non_native  # type: ignore[attr-defined]
     if non_native:
         return check_mixed(pred, plans, non_native, threads=threads, **validated)

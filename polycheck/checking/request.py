@@ -204,7 +204,11 @@ def _check_heading_floor(pred: Predictions, plans: EgoPlans) -> None:
     from polycheck.shapes import is_rotation_invariant
 
     if not getattr(pred, "_heading_floor_ok", False):
-        turning = np.array([not is_rotation_invariant(s) for s in pred.shapes], dtype=bool)
+        turning = (
+            np.ones(pred.n_actors, dtype=bool)  # a box always turns
+            if pred.boxes_only
+            else np.array([not is_rotation_invariant(s) for s in pred.shapes], dtype=bool)
+        )
         rows = np.argwhere((pred._kind == 0) & (pred._prob > 0) & turning[:, None])
         if rows.size:
             a, m = rows[:, 0], rows[:, 1]

@@ -42,6 +42,7 @@ import numpy as np
 from numba import njit
 
 from polycheck._typing import NDArrayFloat, NDArrayInt
+from polycheck.kernels.tables import fill_waypoint_rows
 
 BOUND_SIZE = 13
 _MAX_BINOM = 20
@@ -774,13 +775,16 @@ def pack_movers(
     mf[:, 0] = horizon
     mf[:, 1] = t0
     n_points = max(wp_times.shape[-1], 1)
-    mw = np.zeros((n_rows, n_points, 6))
-    mw[:, :, 4] = 1.0
-    if wp_times.shape[-1]:
-        mw[:, :, 0] = wp_times
-        mw[:, :, 1:4] = wp_poses
-        mw[:, :, 4] = np.cos(wp_poses[..., 2])
-        mw[:, :, 5] = np.sin(wp_poses[..., 2])
+    if not wp_times.shape[-1]:
+        mw = np.zeros((n_rows, n_points, 6))
+        mw[:, :, 4] = 1.0
+    else:  # every entry is written
+        mw = np.empty((n_rows, n_points, 6))
+        fill_waypoint_rows(
+            np.ascontiguousarray(wp_times, dtype=np.float64),
+            np.ascontiguousarray(wp_poses, dtype=np.float64),
+            mw,
+        )
     return mi, mf, mc, mw
 
 
