@@ -3,14 +3,16 @@
 Usage::
 
     git worktree add /tmp/base <commit>          # the version to compare against
-    python benchmarks/ab_kernel.py --base /tmp/base [--rounds 15] [--reps 5] [--threads 1,2]
+    python benchmarks/ab_kernel.py --base /tmp/base [--fresh] [--rounds 15] [--reps 5] [--threads 1,2]
 
 Two worker processes (spawned, one importing ``polycheck`` from ``--base``, one from this checkout; each on
 its own numba cache) load S1 and S2 from this checkout's ``data/scenes`` and run the same rows. Rounds
 alternate between the workers (and the row order is shuffled each round), so both see the same machine
 load; each row keeps the median of its calls. Verdicts (collides, first contacts, actors) are compared
 between the two versions row by row. Prints a table of medians and their ratio (after / before) and
-writes ``ab_kernel.json`` to ``--out``.
+writes ``ab_kernel.json`` to ``--out``. ``--fresh``: every timed call first builds ``Predictions`` /
+``EgoPlans`` from the scene's numpy arrays (a planner's cycle; ``BenchScene.build``), else the same cached
+objects are re-checked.
 """
 
 from __future__ import annotations
@@ -49,12 +51,15 @@ import kernel_scenes as ks
 from polycheck.checking import check
 scenes = {{"S1": ks.scene_s1(), "S2": ks.scene_s2()}}
 rows = json.loads({rows!r})
+fresh = {fresh!r}
 def call(name, threads):
     scene, opts = rows[name]
     opts = dict(opts)
     if opts.get("times") == "10hz":
         opts["times"] = ks.TIMES_10HZ
-    return check(scenes[scene].pred, scenes[scene].plans, threads=threads, **opts)
+    s = scenes[scene]
+    pred, plans = s.build() if fresh else (s.pred, s.plans)
+    return check(pred, plans, threads=threads, **opts)
 for line in sys.stdin:
     name, threads, reps = json.loads(line)
     res = call(name, threads)  # warm
@@ -73,9 +78,9 @@ for line in sys.stdin:
 """
 
 
-def _worker(root: Path, cache: Path) -> subprocess.Popen[str]:
+def _worker(root: Path, cache: Path, fresh: bool) -> subprocess.Popen[str]:
     env = dict(os.environ, PYTHONPATH=str(root), NUMBA_CACHE_DIR=str(cache))
-    code = WORKER.format(bench=str(HERE), rows=json.dumps(ROWS))
+    code = WORKER.format(bench=str(HERE), rows=json.dumps(ROWS), fresh=fresh)
     return subprocess.Popen(
         [sys.executable, "-c", code],
         stdin=subprocess.PIPE,
@@ -105,15 +110,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", default="1,2")
     parser.add_argument("--rows", default=";".join(ROWS), help="semicolon-separated subset of the row names")
     parser.add_argument("--out", default="out/benchmarks")
+    parser.add_argument("--fresh", action="store_true", help="build the inputs from arrays in every call")
+    parser.add_argument("--tag", default="", help="suffix of the output name (ab_kernel<tag>.json)")
     args = parser.parse_args(argv)
+    from polycheck.runtime import quiet_idle_threads
+
+    quiet_idle_threads()  # what the CLI and the service do: the published figures are taken so
     base = Path(args.base).resolve()
     if not (base / "polycheck" / "__init__.py").is_file():
         parser.error(f"--base {base}: no polycheck/ there")
     threads = [int(t) for t in args.threads.split(",")]
     names = [n.strip() for n in args.rows.split(";") if n.strip()]
     workers = {
-        "before": _worker(base, base / ".numba_cache"),
-        "after": _worker(REPO, REPO / ".numba_cache"),
+        "before": _worker(base, base / ".numba_cache", args.fresh),
+        "after": _worker(REPO, REPO / ".numba_cache", args.fresh),
     }
     samples: dict[tuple[str, int, str], list[float]] = {}
     verdicts: dict[tuple[str, int, str], Any] = {}
@@ -156,7 +166,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"| {name} | {t} | {b:.2f} | {a:.2f} | {a / b:.2f} | {flag} |")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "ab_kernel.json").write_text(json.dumps({"base": str(base), "rows": rows}, indent=1) + "\n")
+    summary = {"base": str(base), "fresh": args.fresh, "command": " ".join(sys.argv), "rows": rows}
+    (out / f"ab_kernel{args.tag}.json").write_text(json.dumps(summary, indent=1) + "\n")
     return 0
 
 

@@ -32,6 +32,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", default="1,2", help="numba threads of the check, e.g. 1,2")
     parser.add_argument("--out", default="out/benchmarks")
     args = parser.parse_args(argv)
+    from polycheck.runtime import quiet_idle_threads
+
+    quiet_idle_threads()  # what the CLI and the service do: the published figures are taken so
     import numba
 
     threads = [t for t in (int(v) for v in args.threads.split(",")) if t <= numba.config.NUMBA_NUM_THREADS]

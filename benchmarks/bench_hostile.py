@@ -1137,6 +1137,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--requests", type=int, default=120, help="valid checks per latency series")
     parser.add_argument("--quick", action="store_true", help="1 repeat, 30 latency requests, 1 disconnect")
     args = parser.parse_args(argv)
+    from polycheck.runtime import quiet_idle_threads
+
+    quiet_idle_threads()  # what the CLI and the service do: the published figures are taken so
     if args.quick:
         args.repeats, args.requests = 1, 30
     if args.repeats < 1 or args.requests < 2:

@@ -153,8 +153,7 @@ def polycheck_outputs(
         out += " + probability (lower bound)"
     if not fresh:
         return out + "; re-check of the same Predictions / EgoPlans objects (their tables cached)"
-    return out + "; Predictions + EgoPlans built from the numpy arrays inside the timing, poses from coefficients"
-
+    return out + "; Predictions + EgoPlans built from numpy arrays inside the timing, poses from coefficients"
 
 
 def polycheck_row(
@@ -1434,6 +1433,9 @@ def main() -> int:
     )
     parser.add_argument("--tag", default="", help="suffix of the output names (kernel<tag>.json, ...)")
     args = parser.parse_args()
+    from polycheck.runtime import quiet_idle_threads
+
+    quiet_idle_threads()  # what the CLI and the service do: the published figures are taken so
     parts = {p.strip() for p in args.only.split(",") if p.strip()}
     unknown = parts - set(ALL_PARTS)
     if unknown:

@@ -68,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--families", default=",".join(C.FAMILIES), help="comma-separated subset")
     parser.add_argument("--out", default="out/benchmarks", help="output folder")
     args = parser.parse_args(argv)
+    from polycheck.runtime import quiet_idle_threads
+
+    quiet_idle_threads()  # what the CLI and the service do: the published figures are taken so
     families = [f.strip() for f in args.families.split(",") if f.strip()]
     unknown = [f for f in families if f not in C.FAMILIES]
     if unknown or args.cases < 1 or args.workers < 1:

@@ -57,6 +57,9 @@ def main() -> None:
     parser.add_argument("--mode", choices=("first-call", "rss"), default="first-call")
     parser.add_argument("--config", choices=tuple(CONFIGS), default="pairs=True, clearance=False")
     args = parser.parse_args()
+    from polycheck.runtime import quiet_idle_threads
+
+    quiet_idle_threads()  # what the CLI and the service do: the published figures are taken so
 
     import numpy as np
 

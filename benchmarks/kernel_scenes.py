@@ -146,6 +146,7 @@ def scene_s2x5(s2: BenchScene) -> BenchScene:
 
     def build() -> tuple[Predictions, EgoPlans]:
         return s2.build()[0], EgoPlans.from_waypoints(*ego)  # type: ignore[misc]
+
     return BenchScene(
         "S2x5",
         s2.pred,

@@ -53,6 +53,9 @@ def _usage(commands: dict[str, EntryPoint]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the process exit code."""
+    from polycheck.runtime import quiet_idle_threads
+
+    quiet_idle_threads()  # a program's choice, made here: before any command runs a parallel kernel
     args = list(sys.argv[1:] if argv is None else argv)
     commands = _commands()
     if not args or args[0] in ("-h", "--help"):

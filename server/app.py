@@ -160,6 +160,9 @@ def _local_docs(app: FastAPI) -> None:
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     """Build the service's ASGI app (``uvicorn --factory polycheck_server.app:create_app``)."""
+    from polycheck.runtime import quiet_idle_threads
+
+    quiet_idle_threads()  # before the warm-up's first parallel kernel starts the threading layer
     settings = settings or Settings()
     configure_logging(settings.log_level, settings.log_json)
     metrics = Metrics()
