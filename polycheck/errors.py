@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
 
 class DataError(ValueError):
     """A data file could not be read: names the file, the element (or record) and the reason.
@@ -21,16 +25,61 @@ class DataError(ValueError):
 
 class ArgumentError(ValueError):
     """A bad argument of a library call, located: ``field`` names the argument (``"pred"``, ``"plans"``,
-    ``"margin"``, ...) and ``index`` the position inside it (e.g. ``(actor, mode)`` of ``pred``, ``(plan,)``
-    of ``plans``), so a caller can point at its own input without parsing the message."""
+    ``"margin"``, ``"actors"``, ...), ``index`` the position inside it (e.g. ``(actor, mode)`` of ``pred``,
+    ``(plan,)`` of ``plans``) and ``path`` the whole location (``("actors", 0, "modes", 1, "log_scale")``;
+    default ``(field, *index)``), so a caller can point at its own input without parsing the message."""
 
-    def __init__(self, message: str, field: str, index: tuple[int, ...] = ()) -> None:
+    def __init__(
+        self,
+        message: str,
+        field: str,
+        index: tuple[int, ...] = (),
+        path: tuple[str | int, ...] | None = None,
+    ) -> None:
         self.field = str(field)
         self.index = tuple(int(i) for i in index)
+        self.path: tuple[str | int, ...] = (self.field, *self.index) if path is None else tuple(path)
         super().__init__(message)
 
-    def __reduce__(self) -> tuple[type[ArgumentError], tuple[str, str, tuple[int, ...]]]:
-        return (type(self), (str(self), self.field, self.index))
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (str(self), self.field, self.index, self.path))
+
+
+class ArgumentTypeError(TypeError):
+    """:class:`ArgumentError`'s twin for an argument of the wrong type (the same ``field`` / ``index`` /
+    ``path``)."""
+
+    def __init__(
+        self,
+        message: str,
+        field: str,
+        index: tuple[int, ...] = (),
+        path: tuple[str | int, ...] | None = None,
+    ) -> None:
+        self.field = str(field)
+        self.index = tuple(int(i) for i in index)
+        self.path: tuple[str | int, ...] = (self.field, *self.index) if path is None else tuple(path)
+        super().__init__(message)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (str(self), self.field, self.index, self.path))
+
+
+@contextmanager
+def located(
+    field: str, index: tuple[int, ...] = (), path: tuple[str | int, ...] | None = None
+) -> Iterator[None]:
+    """Give a plain ``ValueError`` / ``TypeError`` raised in the block its location: it leaves as
+    :class:`ArgumentError` / :class:`ArgumentTypeError` with the same message (one already located, or a
+    :class:`DataError`, passes unchanged)."""
+    try:
+        yield
+    except (ArgumentError, ArgumentTypeError, DataError):
+        raise
+    except ValueError as exc:
+        raise ArgumentError(str(exc), field, index, path) from exc
+    except TypeError as exc:
+        raise ArgumentTypeError(str(exc), field, index, path) from exc
 
 
 class Stopped(RuntimeError):

@@ -32,6 +32,7 @@ from polycheck._validation import (
     format_index,
     readonly,
 )
+from polycheck.errors import ArgumentError, ArgumentTypeError, located
 from polycheck.shapes import Box, Shape, as_shape, extent_of
 
 POLY, WAYPOINTS = 0, 1
@@ -344,11 +345,15 @@ class Predictions:
         n_actors = len(actors)
         for a, actor in enumerate(actors):
             if not isinstance(actor, Actor):
-                raise TypeError(
-                    f"actors[{a}]: expected polycheck.predictions.Actor, got {type(actor).__name__}"
+                raise ArgumentTypeError(
+                    f"actors[{a}]: expected polycheck.predictions.Actor, got {type(actor).__name__}",
+                    "actors",
+                    (a,),
                 )
             if len(actor.modes) == 0:
-                raise ValueError(f"actors[{a}].modes: expected at least one mode")
+                raise ArgumentError(
+                    f"actors[{a}].modes: expected at least one mode", "actors", (a,), ("actors", a, "modes")
+                )
         n_modes = max((len(actor.modes) for actor in actors), default=1)
         poly_modes = [
             (a, m, mode)
@@ -365,30 +370,42 @@ class Predictions:
         for a, actor in enumerate(actors):
             for m, mode in enumerate(actor.modes):
                 if not isinstance(mode, (PolyMode, WaypointMode)):
-                    raise TypeError(f"actors[{a}].modes[{m}]: expected PolyMode or WaypointMode")
+                    raise ArgumentTypeError(
+                        f"actors[{a}].modes[{m}]: expected PolyMode or WaypointMode",
+                        "actors",
+                        (a, m),
+                        ("actors", a, "modes", m),
+                    )
         T = None
         if poly_modes and horizon is None:
-            raise ValueError("horizon: required when any mode is polynomial")
+            raise ArgumentError("horizon: required when any mode is polynomial", "horizon")
         if horizon is not None:
-            T = as_positive_float("horizon", horizon)
+            with located("horizon"):
+                T = as_positive_float("horizon", horizon)
         means, log_scales = {}, {}
         size, ls_size, ls_components = 1, 1, set()
         for a, m, mode in poly_modes:
-            arr = as_float_array(f"actors[{a}].modes[{m}].mean", mode.mean, trailing=(4, None))
-            if arr.ndim != 2 or not 1 <= arr.shape[1] <= basis.MAX_DEGREE + 1:
-                raise ValueError(
-                    f"actors[{a}].modes[{m}].mean: expected shape (4, d + 1), d in 0..8, got {arr.shape}"
-                )
+            with located("actors", (a, m), ("actors", a, "modes", m, "mean")):
+                arr = as_float_array(f"actors[{a}].modes[{m}].mean", mode.mean, trailing=(4, None))
+                if arr.ndim != 2 or not 1 <= arr.shape[1] <= basis.MAX_DEGREE + 1:
+                    raise ValueError(
+                        f"actors[{a}].modes[{m}].mean: expected shape (4, d + 1), d in 0..8, got {arr.shape}"
+                    )
             means[(a, m)] = arr
             size = max(size, arr.shape[1])
             if mode.log_scale is not None:
-                ls = as_float_array(f"actors[{a}].modes[{m}].log_scale", mode.log_scale)
-                if ls.ndim != 2 or ls.shape[0] not in (2, 4) or not 1 <= ls.shape[1] <= basis.MAX_DEGREE + 1:
-                    raise ValueError(
-                        f"actors[{a}].modes[{m}].log_scale: expected shape (C, k + 1), C in (2, 4), "
-                        f"got {ls.shape}"
-                    )
-                check_log_scale(f"actors[{a}].modes[{m}].log_scale", ls[:2])
+                with located("actors", (a, m), ("actors", a, "modes", m, "log_scale")):
+                    ls = as_float_array(f"actors[{a}].modes[{m}].log_scale", mode.log_scale)
+                    if (
+                        ls.ndim != 2
+                        or ls.shape[0] not in (2, 4)
+                        or not 1 <= ls.shape[1] <= basis.MAX_DEGREE + 1
+                    ):
+                        raise ValueError(
+                            f"actors[{a}].modes[{m}].log_scale: expected shape (C, k + 1), C in (2, 4), "
+                            f"got {ls.shape}"
+                        )
+                    check_log_scale(f"actors[{a}].modes[{m}].log_scale", ls[:2])
                 log_scales[(a, m)] = ls
                 ls_size = max(ls_size, ls.shape[1])
                 ls_components.add(ls.shape[0])
@@ -396,32 +413,55 @@ class Predictions:
         n_points = 0
         for a, m, mode in wp_modes:
             name = f"actors[{a}].modes[{m}]"
-            t = as_float_array(f"{name}.times", mode.times)
-            if t.ndim != 1 or t.shape[0] == 0:
-                raise ValueError(f"{name}.times: expected shape (K,) with K >= 1, got {t.shape}")
-            poses = as_float_array(f"{name}.poses", mode.poses, shape=(t.shape[0], 3))
-            unwrapped = _unwrap_waypoints(name, t, poses)
+            with located("actors", (a, m), ("actors", a, "modes", m, "times")):
+                t = as_float_array(f"{name}.times", mode.times)
+                if t.ndim != 1 or t.shape[0] == 0:
+                    raise ValueError(f"{name}.times: expected shape (K,) with K >= 1, got {t.shape}")
+            with located("actors", (a, m), ("actors", a, "modes", m, "poses")):
+                poses = as_float_array(f"{name}.poses", mode.poses, shape=(t.shape[0], 3))
+            with located("actors", (a, m), ("actors", a, "modes", m, "times")):
+                unwrapped = _unwrap_waypoints(name, t, poses)
             sc = None
             if mode.scales is not None:
-                sc = as_float_array(f"{name}.scales", mode.scales, shape=(t.shape[0], 2))
-                check_scales(f"{name}.scales", sc)
+                with located("actors", (a, m), ("actors", a, "modes", m, "scales")):
+                    sc = as_float_array(f"{name}.scales", mode.scales, shape=(t.shape[0], 2))
+                    check_scales(f"{name}.scales", sc)
             wp[(a, m)] = (t, unwrapped, sc)
             n_points = max(n_points, t.shape[0])
 
         prob = np.zeros((n_actors, n_modes))
         for a, actor in enumerate(actors):
             for m, mode in enumerate(actor.modes):
-                prob[a, m] = as_scalar(f"actors[{a}].modes[{m}].probability", mode.probability)
+                with located("actors", (a, m), ("actors", a, "modes", m, "probability")):
+                    prob[a, m] = as_scalar(f"actors[{a}].modes[{m}].probability", mode.probability)
+                    if not 0.0 <= prob[a, m] <= 1.0:
+                        raise ValueError(
+                            f"actors[{a}].modes[{m}].probability = {float(prob[a, m])!r}: expected a "
+                            "probability in [0, 1]"
+                        )
+            total = float(prob[a].sum())
+            if total > 1.0 + PROBABILITY_SUM_SLACK:
+                raise ArgumentError(
+                    f"actors[{a}].modes: mode probabilities sum to {total!r} > 1 (+1e-6)",
+                    "actors",
+                    (a,),
+                    ("actors", a, "modes"),
+                )
+        frames = []
+        for a, actor in enumerate(actors):
+            with located("actors", (a,), ("actors", a, "scale_frame")):
+                frames.append(as_scalar(f"actors[{a}].scale_frame", actor.scale_frame))
         self = cls.__new__(cls)
-        self._init_common(
-            prob,
-            np.ones((n_actors, 2)),
-            [as_scalar(f"actors[{a}].scale_frame", actor.scale_frame) for a, actor in enumerate(actors)],
-            [actor.id for actor in actors],
-            [actor.shape for actor in actors],
-            n_actors,
-            n_modes,
-        )
+        with located("actors"):  # probabilities, shapes, ids: the messages name the actor
+            self._init_common(
+                prob,
+                np.ones((n_actors, 2)),
+                frames,
+                [actor.id for actor in actors],
+                [actor.shape for actor in actors],
+                n_actors,
+                n_modes,
+            )
         components = 4 if ls_components == {4} else 2
         self._kind = np.full((n_actors, n_modes), POLY, dtype=np.int64)
         self._mean = np.zeros((n_actors, n_modes, 4, size))

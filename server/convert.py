@@ -12,7 +12,6 @@ with the JSON path of the offending field, which the HTTP layer turns into a 422
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import chain
@@ -23,6 +22,7 @@ from pydantic import ValidationError
 
 from polycheck.checking import CheckResult
 from polycheck.deadline import Deadline
+from polycheck.errors import ArgumentError, ArgumentTypeError
 from polycheck.fitting import fit, max_corner_error
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Actor, PolyMode, Predictions, check_log_scale
@@ -257,27 +257,13 @@ def predictions(
                 ids=[HORIZON_CARRIER_ID],
             )
             pred = Predictions.concat(pred, carrier) if pred.n_actors else carrier
+    except (ArgumentError, ArgumentTypeError) as exc:
+        # from_actors locates its errors in the request's own terms (actors[a].modes[m].<field>)
+        loc = exc.path if exc.field == "actors" else ("actors",)
+        raise InputError(loc, str(exc)) from exc
     except (ValueError, TypeError) as exc:
-        raise InputError(_actors_loc(str(exc)), str(exc)) from exc
+        raise InputError(("actors",), str(exc)) from exc
     return pred
-
-
-_ACTORS_PATH = re.compile(r"actors\[(\d+)\](?:\.modes\[(\d+)\])?(?:\.([a-z_]+))?")
-
-
-def _actors_loc(message: str) -> Loc:
-    """The JSON path ``Predictions.from_actors`` names at the start of its message (``actors[0].modes[1].
-    log_scale[0]: ...`` → ``("actors", 0, "modes", 1, "log_scale")``), else ``("actors",)``."""
-    match = _ACTORS_PATH.match(message)
-    if match is None:
-        return ("actors",)
-    actor, mode, field = match.groups()
-    loc: tuple[str | int, ...] = ("actors", int(actor))
-    if mode is not None:
-        loc += ("modes", int(mode))
-    if field is not None:
-        loc += (field,)
-    return loc
 
 
 # -- plans -------------------------------------------------------------------------------------------------

@@ -45,23 +45,23 @@ def _input_error(exc: convert.InputError) -> Exception:
 def _kernel_error(
     exc: Exception, request: schema.CheckRequest | None = None, ids: tuple[str, ...] = ()
 ) -> Exception:
-    """Locate a ValueError/TypeError from ``check`` itself: an :class:`ArgumentError` by its field and
-    index (a library actor maps to the request's actor of the same id), others where the message says."""
-    from polycheck.errors import ArgumentError
+    """Locate a ValueError/TypeError from ``check`` itself by the field it carries
+    (:class:`polycheck.errors.ArgumentError` / ``ArgumentTypeError``): an actor mode maps to the request's
+    actor of the same id, a plan to its index, an option to ``options.<name>``; no message is parsed."""
+    from polycheck.errors import ArgumentError, ArgumentTypeError
 
     message = str(exc)
     loc: tuple[str | int, ...] = ()
-    if isinstance(exc, ArgumentError) and request is not None:
-        if exc.field == "pred" and len(exc.index) == 2 and exc.index[0] < len(ids):
+    if isinstance(exc, (ArgumentError, ArgumentTypeError)):
+        if exc.field == "pred" and len(exc.index) == 2 and exc.index[0] < len(ids) and request is not None:
             actor_id = ids[exc.index[0]]
             where = next((i for i, a in enumerate(request.actors) if a.id == actor_id), None)
             if where is not None:
                 loc = ("actors", where, "modes", exc.index[1], "mean")
-        elif exc.field == "plans" and exc.index:
-            loc = ("plans", exc.index[0], "mean")
-    if not loc:
-        head = message.split(":", 1)[0].split(" ", 1)[0]
-        loc = ("options", head) if head in schema.CheckOptions.model_fields else ()
+        elif exc.field == "plans":
+            loc = exc.path  # the library's plan p is the request's plans[p]
+        elif exc.field in schema.CheckOptions.model_fields:
+            loc = ("options", exc.field)
     return _input_error(convert.InputError(loc, message))
 
 

@@ -20,6 +20,7 @@ from polycheck.checking.numba_run import check_native
 from polycheck.checking.request import options
 from polycheck.checking.result import CheckResult
 from polycheck.deadline import Deadline, flag_of
+from polycheck.errors import ArgumentError
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import is_native
@@ -164,7 +165,7 @@ def check(
     )
     del validated["threads"], validated["backend"]
     if backend not in ("numba", "fcl"):
-        raise ValueError(f"backend = {backend!r}: expected 'numba' or 'fcl'")
+        raise ArgumentError(f"backend = {backend!r}: expected 'numba' or 'fcl'", "backend")
     if backend == "fcl":
         return check_fcl(pred, plans, **validated)
     non_native = getattr(pred, "_non_native", None)  # shapes are immutable: decided once per prediction set

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 
 from polycheck._typing import NDArrayFloat, NDArrayInt
-from polycheck._validation import as_scalar
-from polycheck.checking.request import require_scales, threads_of
+from polycheck.checking.request import located_scalar, require_scales, threads_of
 from polycheck.checking.result import CheckResult
 from polycheck.deadline import Deadline, flag_of
+from polycheck.errors import ArgumentError
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.scene import Scene, build_scene, plan_groups
@@ -77,9 +77,9 @@ def check_native(
     scene = build_scene(pred, plans, offset, minp, pieces, kappa)
     n_threads = threads_of(threads)
     timing: dict[str, float] = {"prepare": 1e3 * (time.perf_counter() - started)}
-    step = as_scalar("dt", dt)
+    step = located_scalar("dt", dt)
     if probability and not step > 0:
-        raise ValueError(f"dt = {step!r}: expected > 0 seconds")
+        raise ArgumentError(f"dt = {step!r}: expected > 0 seconds", "dt")
     result = _run(
         scene,
         plans,

@@ -13,7 +13,7 @@ import numpy as np
 
 from polycheck._typing import ArrayLike, NDArrayFloat
 from polycheck._validation import as_float_array, as_scalar
-from polycheck.errors import ArgumentError
+from polycheck.errors import ArgumentError, ArgumentTypeError, located
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 
@@ -55,7 +55,7 @@ def options(pred: Any, plans: Any, **kwargs: Any) -> dict[str, Any]:
     """
     unknown = sorted(set(kwargs) - set(CHECK_DEFAULTS))
     if unknown:
-        raise TypeError(f"{unknown[0]}: not an argument of polycheck.check")
+        raise ArgumentTypeError(f"{unknown[0]}: not an argument of polycheck.check", unknown[0])
     out = {**CHECK_DEFAULTS, **kwargs}
     instants, offset, m, conf, minp, tolerance, cap = validate(
         pred,
@@ -90,8 +90,10 @@ def require_scales(pred: Predictions, min_probability: float, confidence: bool, 
     for flag, name in ((confidence, "confidence"), (probability, "probability")):
         if flag and missing.any():
             a, mode = (int(i) for i in np.argwhere(missing)[0])
-            raise ValueError(
-                f"{name}: actor {a} ({pred.ids[a]!r}) mode {mode} has no scales (log_scale/scales)"
+            raise ArgumentError(
+                f"{name}: actor {a} ({pred.ids[a]!r}) mode {mode} has no scales (log_scale/scales)",
+                name,
+                (a, mode),
             )
 
 
@@ -107,8 +109,18 @@ def threads_of(threads: int | None) -> int:
     if threads is None:  # numba's default: the cores
         return cores
     if not isinstance(threads, int) or threads < 1:
-        raise ValueError(f"threads = {threads!r}: expected a positive int or None")
+        raise ArgumentError(f"threads = {threads!r}: expected a positive int or None", "threads")
     return min(threads, cores)
+
+
+def located_scalar(name: str, value: object) -> float:
+    """:func:`~polycheck._validation.as_scalar` whose errors carry ``name`` as their field."""
+    try:
+        return as_scalar(name, value)
+    except ValueError as exc:
+        raise ArgumentError(str(exc), name) from exc
+    except TypeError as exc:
+        raise ArgumentTypeError(str(exc), name) from exc
 
 
 def validate(
@@ -134,44 +146,55 @@ def validate(
             the horizon, a polynomial heading below :data:`HEADING_FLOOR`.
     """
     if not isinstance(pred, Predictions):
-        raise TypeError(f"pred: expected polycheck.Predictions, got {type(pred).__name__}")
+        raise ArgumentTypeError(f"pred: expected polycheck.Predictions, got {type(pred).__name__}", "pred")
     if not isinstance(plans, EgoPlans):
-        raise TypeError(f"plans: expected polycheck.EgoPlans, got {type(plans).__name__}")
-    offset = as_scalar("plan_time_offset", plan_time_offset)
-    m = as_scalar("margin", margin)
+        raise ArgumentTypeError(f"plans: expected polycheck.EgoPlans, got {type(plans).__name__}", "plans")
+    offset = located_scalar("plan_time_offset", plan_time_offset)
+    m = located_scalar("margin", margin)
     if m < 0:
-        raise ValueError(f"margin = {m!r}: expected >= 0 (metres)")
+        raise ArgumentError(f"margin = {m!r}: expected >= 0 (metres)", "margin")
     conf = None
     if confidence is not None:
-        conf = as_scalar("confidence", confidence)
+        conf = located_scalar("confidence", confidence)
         if not 0.0 < conf < 1.0:
-            raise ValueError(f"confidence = {conf!r}: expected 0 < alpha < 1")
-    minp = as_scalar("min_probability", min_probability)
+            raise ArgumentError(f"confidence = {conf!r}: expected 0 < alpha < 1", "confidence")
+    minp = located_scalar("min_probability", min_probability)
     if not 0.0 <= minp <= 1.0:
-        raise ValueError(f"min_probability = {minp!r}: expected a probability in [0, 1]")
-    tolerance = as_scalar("tol", tol)
+        raise ArgumentError(
+            f"min_probability = {minp!r}: expected a probability in [0, 1]", "min_probability"
+        )
+    tolerance = located_scalar("tol", tol)
     if not tolerance > 0:
-        raise ValueError(f"tol = {tolerance!r}: expected > 0 seconds")
-    cap = as_scalar("clearance_cap", clearance_cap) if math.isfinite(float(clearance_cap)) else math.inf
+        raise ArgumentError(f"tol = {tolerance!r}: expected > 0 seconds", "tol")
+    unbounded = isinstance(clearance_cap, (float, np.floating)) and clearance_cap == math.inf
+    cap = math.inf if unbounded else located_scalar("clearance_cap", clearance_cap)  # NaN, -inf: rejected
     if not cap > 0:
-        raise ValueError(f"clearance_cap = {cap!r}: expected > 0 metres")
+        raise ArgumentError(f"clearance_cap = {cap!r}: expected > 0 metres", "clearance_cap")
     instants = None
     if times is not None:
-        instants = np.atleast_1d(as_float_array("times", times))
-        if instants.ndim != 1 or instants.shape[0] == 0:
-            raise ValueError(f"times: expected a non-empty shape (n,), got {instants.shape}")
-        steps = np.diff(instants)
-        if (steps <= 0).any():
-            i = int(np.flatnonzero(steps <= 0)[0]) + 1
-            raise ValueError(f"times[{i}] = {float(instants[i])!r}: expected strictly increasing instants")
+        with located("times"):
+            instants = np.atleast_1d(as_float_array("times", times))
+            if instants.ndim != 1 or instants.shape[0] == 0:
+                raise ValueError(f"times: expected a non-empty shape (n,), got {instants.shape}")
+            steps = np.diff(instants)
+            if (steps <= 0).any():
+                i = int(np.flatnonzero(steps <= 0)[0]) + 1
+                raise ArgumentError(
+                    f"times[{i}] = {float(instants[i])!r}: expected strictly increasing instants",
+                    "times",
+                    (i,),
+                )
     _check_heading_floor(pred, plans)
     starts = plans._start + offset
     late = starts > pred.horizon + 1e-9
     if late.any():
         p = int(np.flatnonzero(late)[0])
-        raise ValueError(
+        raise ArgumentError(
             f"plans: plan {p} starts at {float(starts[p])!r} s on the prediction clock, after the horizon "
-            f"{pred.horizon} s (plan_time_offset = {offset})"
+            f"{pred.horizon} s (plan_time_offset = {offset})",
+            "plans",
+            (p,),
+            ("plans", p),
         )
     return instants, offset, m, conf, minp, tolerance, cap
 
@@ -242,8 +265,17 @@ def _check_heading_floor(pred: Predictions, plans: EgoPlans) -> None:
                     f"{HEADING_FLOOR:g} (the heading is undefined there)",
                     "plans",
                     (p,),
+                    ("plans", p, "mean"),
                 )
         plans._heading_floor_ok = True  # type: ignore[attr-defined]
 
 
-__all__ = ["CHECK_DEFAULTS", "HEADING_FLOOR", "options", "require_scales", "threads_of", "validate"]
+__all__ = [
+    "CHECK_DEFAULTS",
+    "HEADING_FLOOR",
+    "located_scalar",
+    "options",
+    "require_scales",
+    "threads_of",
+    "validate",
+]
