@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from typing import Any
 
@@ -57,9 +58,9 @@ def main() -> None:
     parser.add_argument("--mode", choices=("first-call", "rss"), default="first-call")
     parser.add_argument("--config", choices=tuple(CONFIGS), default="pairs=True, clearance=False")
     args = parser.parse_args()
-    from polycheck.runtime import quiet_idle_threads
-
-    quiet_idle_threads()  # what the CLI and the service do: the published figures are taken so
+    # polycheck.runtime.quiet_idle_threads(), spelled out: importing it would import polycheck before the
+    # import below is timed
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
     import numpy as np
 

@@ -20,13 +20,13 @@ from hypothesis import strategies as st
 
 import polycheck.plans as plans_module
 from polycheck.checking import check
-from polycheck.kernels.motion import pack_movers
+from polycheck.kernels.motion import effective_degree, heading_rate_polynomials, pack_movers
 from polycheck.kernels.tables import median_split_groups
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.scene import _box_arrays, _shape_arrays, plan_groups
 from polycheck.shapes import Box
-from polycheck.testing.tables import median_split_reference
+from polycheck.testing.tables import heading_rate_reference, median_split_reference
 
 SCENES = Path(__file__).resolve().parents[1] / "data" / "scenes"
 FIELDS = ("_kind", "_extent", "_ref_offset", "_mean", "_poly_horizon", "_wp_times", "_wp_poses", "_wp_count")
@@ -241,3 +241,23 @@ def test_fresh_and_cached_checks_agree(times: np.ndarray | None) -> None:
     for name in ("collides", "first_time", "actor", "mode", "clearance", "pair_first_time"):
         np.testing.assert_array_equal(getattr(fresh, name), getattr(again, name), err_msg=name)
     assert again.collides.any() and not again.collides.all()
+
+
+# -- heading-rate polynomials --------------------------------------------------------------------------------
+@settings(max_examples=150, deadline=None)
+@given(
+    st.integers(0, 30),
+    st.integers(1, 9),
+    st.sampled_from([1e-3, 1.0, 1e6, 1e150]),
+    st.integers(0, 2**32 - 1),
+)
+def test_heading_rate_rows_equal_the_reference(n: int, size: int, scale: float, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    coef = rng.normal(scale=scale, size=(n, 4, size))
+    coef[rng.random((n, 4, size)) < 0.3] = 0.0  # padding and exact zeros, signs of zero included
+    coef[rng.random((n, 4, size)) < 0.1] *= -0.0
+    num, den, _ = heading_rate_polynomials(coef, effective_degree(coef))
+    ref_num, ref_den = heading_rate_reference(coef)
+    np.testing.assert_array_equal(num, ref_num)
+    np.testing.assert_array_equal(den, ref_den)
+    assert np.array_equal(np.signbit(num), np.signbit(ref_num))

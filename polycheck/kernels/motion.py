@@ -796,12 +796,32 @@ def effective_degree(coef: NDArrayFloat) -> NDArrayInt:
     return np.where(nonzero.any(axis=1), last, 0).astype(np.int64)
 
 
-def _poly_products(a: NDArrayFloat, b: NDArrayFloat) -> NDArrayFloat:
-    """Row-wise products of ``(N, Da)`` and ``(N, Db)`` power coefficients: ``(N, Da + Db - 1)``."""
-    out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1))
-    for i in range(a.shape[1]):
-        out[:, i : i + b.shape[1]] += a[:, i : i + 1] * b
-    return out
+@njit(cache=True, nogil=True)
+def _heading_rate_rows(coef: NDArrayFloat, num: NDArrayFloat, den: NDArrayFloat) -> None:  # pragma: no cover
+    """Fill ``num`` / ``den`` ``(N, 2 D)`` (zeroed) from ``coef (N, 4, D)``: products accumulated in the
+    order of :func:`polycheck.testing.tables.heading_rate_reference` (same bits)."""
+    n_rows, size = coef.shape[0], coef.shape[2]
+    width = 2 * size - 1
+    p1 = np.zeros(width)
+    p2 = np.zeros(width)
+    for r in range(n_rows):
+        if size > 1:
+            p1[:] = 0.0
+            p2[:] = 0.0
+            for i in range(size):
+                for j in range(size - 1):
+                    p1[i + j] += coef[r, 3, i] * (coef[r, 2, j + 1] * (j + 1))  # c s'
+                    p2[i + j] += coef[r, 2, i] * (coef[r, 3, j + 1] * (j + 1))  # s c'
+            for k in range(2 * size - 2):
+                num[r, k] = p1[k] - p2[k]
+        p1[:] = 0.0
+        p2[:] = 0.0
+        for i in range(size):
+            for j in range(size):
+                p1[i + j] += coef[r, 2, i] * coef[r, 2, j]
+                p2[i + j] += coef[r, 3, i] * coef[r, 3, j]
+        for k in range(width):
+            den[r, k] = p1[k] + p2[k]
 
 
 def heading_rate_polynomials(
@@ -813,17 +833,8 @@ def heading_rate_polynomials(
     degrees (``wdeg = 2 deg - 1``, -1 for constant headings) let the kernel skip the padding.
     """
     n_rows, _, size = coef.shape
-    width = 2 * size
-    s = coef[:, 2]
-    c = coef[:, 3]
-    num = np.zeros((n_rows, width))
-    den = np.zeros((n_rows, width))
-    if size > 1:
-        ds = s[:, 1:] * np.arange(1, size)
-        dc = c[:, 1:] * np.arange(1, size)
-        nm = _poly_products(c, ds) - _poly_products(s, dc)
-        num[:, : nm.shape[1]] = nm
-    dn = _poly_products(s, s) + _poly_products(c, c)
-    den[:, : dn.shape[1]] = dn
+    num = np.zeros((n_rows, 2 * size))
+    den = np.zeros((n_rows, 2 * size))
+    _heading_rate_rows(np.ascontiguousarray(coef, dtype=np.float64), num, den)
     wdeg = np.where(deg > 0, 2 * deg - 1, -1).astype(np.int64)
     return num, den, wdeg
