@@ -284,7 +284,7 @@ def _kernels_cached() -> bool:
     """Whether numba's on-disk cache already holds the contact kernel (reads numba's cache locator; on
     any surprise from numba's internals the answer is False, which only costs a notice)."""
     try:
-        from polycheck.kernels.collide import contact_parallel, contact_serial
+        from polycheck.kernels.contact import contact_parallel, contact_serial
 
         return all(
             Path(k._cache._cache_file._index_path).exists() for k in (contact_serial, contact_parallel)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from polycheck._typing import NDArrayFloat, NDArrayInt
+from polycheck.kernels import _layout as L
 from polycheck.kernels.motion import pack_movers
 from polycheck.kernels.tables import median_split_groups
 from polycheck.plans import EgoPlans
@@ -37,7 +38,7 @@ ShapeArrays = tuple[
 class Scene:
     """Everything the kernels read, plus the bookkeeping to map their outputs back."""
 
-    arrays: tuple  # type: ignore[type-arg]  # the kernel tuple, see polycheck.kernels.collide
+    arrays: tuple  # type: ignore[type-arg]  # the kernel tuple, laid out as polycheck.kernels._layout says
     n_plans: int
     n_actors: int  # dynamic actors
     n_static: int  # static obstacle pieces, appended as actors after the dynamic ones
@@ -295,37 +296,17 @@ def build_scene(
     for s in range(n_static):
         active[(n_actors + s) * n_modes] = True
     pstart, vstart, prad, verts, arho, ahull, ahull_n, hull_r, acrho, abox = st.shapes
-    arrays = (
-        emi,
-        emf,
-        emc,
-        emw,
-        ecore,
-        erho,
-        estart,
-        eend,
-        *st.mover,
-        st.sact,
-        st.sstart,
-        st.send,
-        active,
-        pstart,
-        vstart,
-        prad,
-        verts,
-        arho,
-        ahull,
-        ahull_n,
-        hull_r,
-        float(kappa),
-        st.lsc,
-        st.lsdeg,
-        st.wsc,
-        st.hasconf,
-        st.aframe,
-        acrho,
-        abox,
-    )
+    slots: list[object] = [None] * L.SIZE
+    slots[L.EMI], slots[L.EMF], slots[L.EMC], slots[L.EMW] = emi, emf, emc, emw
+    slots[L.ECORE], slots[L.ERHO], slots[L.ESTART], slots[L.EEND] = ecore, erho, estart, eend
+    slots[L.SMI], slots[L.SMF], slots[L.SMC], slots[L.SMW] = st.mover
+    slots[L.SACT], slots[L.SSTART], slots[L.SEND], slots[L.SACTIVE] = st.sact, st.sstart, st.send, active
+    slots[L.PSTART], slots[L.VSTART], slots[L.PRAD], slots[L.VERTS] = pstart, vstart, prad, verts
+    slots[L.ARHO], slots[L.AHULL], slots[L.AHULL_N], slots[L.AHULL_R] = arho, ahull, ahull_n, hull_r
+    slots[L.KAPPA] = float(kappa)
+    slots[L.LSC], slots[L.LSDEG], slots[L.WSC], slots[L.HASCONF] = st.lsc, st.lsdeg, st.wsc, st.hasconf
+    slots[L.AFRAME], slots[L.ACRHO], slots[L.ABOX] = st.aframe, acrho, abox
+    arrays = tuple(slots)
     return Scene(arrays, plans.n_plans, n_actors, n_static, n_modes, horizon, estart, eend, st.poly_horizon)
 
 

@@ -19,6 +19,7 @@ from polycheck.checking.request import located_scalar, require_scales, threads_o
 from polycheck.checking.result import CheckResult
 from polycheck.deadline import Deadline, flag_of
 from polycheck.errors import ArgumentError
+from polycheck.kernels._layout import SMC
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.scene import Scene, build_scene, plan_groups
@@ -165,7 +166,9 @@ def _run(
 
     import numba
 
-    from polycheck.kernels import collide
+    from polycheck.kernels import bounds as bk
+    from polycheck.kernels import clearance as ck_
+    from polycheck.kernels import contact as ct
 
     n_plans, n_actors, n_static, n_modes = scene.n_plans, scene.n_actors, scene.n_static, scene.n_modes
     n_all = n_actors + n_static
@@ -217,10 +220,10 @@ def _run(
                 evalid = np.zeros((n_plans, n_slabs), dtype=np.bool_)
                 edone = np.zeros((n_plans, n_slabs), dtype=np.bool_)
                 # shared conversion matrices for the slots on the prediction's own horizon (most of them)
-                mats = _slab_matrices(edges, scene.poly_horizon, scene.arrays[10].shape[1] // 10)
+                mats = _slab_matrices(edges, scene.poly_horizon, scene.arrays[SMC].shape[1] // 10)
                 if (clearance and instants is None) or mode_prob is not None:
                     # clearance and probability read every bound: compute them all
-                    bounds = collide.slab_bounds_parallel if parallel else collide.slab_bounds_serial
+                    bounds = bk.slab_bounds_parallel if parallel else bk.slab_bounds_serial
                     degenerate_bounds = bounds(
                         scene.arrays,
                         edges,
@@ -240,7 +243,7 @@ def _run(
                 else:
                     # the contact search alone: cheap boxes, full bounds only where a plan group reaches
                     needed = np.zeros((n_slots, n_slabs), dtype=np.bool_)
-                    lazy = collide.lazy_bounds_parallel if parallel else collide.lazy_bounds_serial
+                    lazy = bk.lazy_bounds_parallel if parallel else bk.lazy_bounds_serial
                     degenerate_bounds = lazy(
                         scene.arrays,
                         edges,
@@ -262,7 +265,7 @@ def _run(
             if instants is None:
                 total_degenerate += degenerate_bounds
                 t1 = _time.perf_counter()
-                kernel = collide.contact_parallel if parallel else collide.contact_serial
+                kernel = ct.contact_parallel if parallel else ct.contact_serial
                 kernel(
                     scene.arrays,
                     edges,
@@ -294,7 +297,7 @@ def _run(
                 timing["kernel"] = 1e3 * (_time.perf_counter() - t1)
                 if clearance:
                     t2 = _time.perf_counter()
-                    ck = collide.clearance_parallel if parallel else collide.clearance_serial
+                    ck = ck_.clearance_parallel if parallel else ck_.clearance_serial
                     ck(
                         scene.arrays,
                         edges,

@@ -2,7 +2,7 @@
 
 Poses of every plan and actor slot are evaluated once per instant (per mover, never per pair); instants
 are chunked into slabs of ``CHUNK`` whose exact world AABBs drive a broad phase per plan group, per plan,
-per slot, as in the continuous kernel. Scene layout: :mod:`polycheck.kernels.collide`.
+per slot, as in the continuous kernel. Scene layout: :mod:`polycheck.kernels._layout`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,29 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from polycheck.kernels.collide import INF, _aabb_overlap, _buffers, _width, conf_rect, pose_clearance
+from polycheck.kernels._common import INF, aabb_overlap, buffers, conf_rect, pose_clearance, width
+from polycheck.kernels._layout import (
+    ABOX,
+    AFRAME,
+    ARHO,
+    ECORE,
+    EEND,
+    EMC,
+    EMF,
+    EMI,
+    EMW,
+    ESTART,
+    HASCONF,
+    KAPPA,
+    SACT,
+    SACTIVE,
+    SEND,
+    SMC,
+    SMF,
+    SMI,
+    SMW,
+    SSTART,
+)
 from polycheck.kernels.geometry import box_gap
 from polycheck.kernels.motion import mover_pose, waypoint_pose
 
@@ -22,8 +44,8 @@ CHUNK = 8
 @njit(cache=True, nogil=True)
 def _plan_poses(scene, p, times, epose, eok, eaabb, margin):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Poses of plan p at every instant and the AABB (grown by ``margin``) of its box per chunk."""
-    emi, emf, emc, emw = scene[0], scene[1], scene[2], scene[3]
-    ecore, estart, eend = scene[4], scene[6], scene[7]
+    emi, emf, emc, emw = scene[EMI], scene[EMF], scene[EMC], scene[EMW]
+    ecore, estart, eend = scene[ECORE], scene[ESTART], scene[EEND]
     n_t = times.shape[0]
     seg = 0
     count = emi[p, 3]
@@ -83,13 +105,13 @@ def _plan_poses(scene, p, times, epose, eok, eaabb, margin):  # type: ignore[no-
 @njit(cache=True, nogil=True)
 def _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Poses, heading flags and confidence rectangles of slot j per instant, and its AABB per chunk."""
-    smi, smf, smc, smw = scene[8], scene[9], scene[10], scene[11]
-    sact, sstart, send, sactive = scene[12], scene[13], scene[14], scene[15]
-    arho = scene[20]
+    smi, smf, smc, smw = scene[SMI], scene[SMF], scene[SMC], scene[SMW]
+    sact, sstart, send, sactive = scene[SACT], scene[SSTART], scene[SEND], scene[SACTIVE]
+    arho = scene[ARHO]
     n_t = times.shape[0]
     act = sact[j]
     rect = np.zeros(4)
-    confident = scene[24] > 0.0 and scene[28][j]
+    confident = scene[KAPPA] > 0.0 and scene[HASCONF][j]
     seg = 0
     count = smi[j, 3]
     poly = smi[j, 0] == 0
@@ -185,14 +207,14 @@ def _discrete_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compi
     clear,
 ):
     """Earliest contact (and clearance over the instants) of the plans of group g."""
-    sact = scene[12]
-    aframe = scene[29]
-    ecore = scene[4]
-    abox = scene[31]
+    sact = scene[SACT]
+    aframe = scene[AFRAME]
+    ecore = scene[ECORE]
+    abox = scene[ABOX]
     n_t = times.shape[0]
     n_chunks = eaabb.shape[1]
     n_slots = sact.shape[0]
-    buf = _buffers(_width(scene))
+    buf = buffers(width(scene))
     rect = np.zeros(4)
     cand = np.empty(n_slots, dtype=np.int64)
     gbox = np.empty(4)
@@ -229,7 +251,7 @@ def _discrete_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compi
             gbox[3] += reach
         n_cand = 0
         for j in range(n_slots):
-            if saabb[j, k, 0] <= saabb[j, k, 1] and _aabb_overlap(gbox, saabb[j, k]):
+            if saabb[j, k, 0] <= saabb[j, k, 1] and aabb_overlap(gbox, saabb[j, k]):
                 cand[n_cand] = j
                 n_cand += 1
         for gi in range(g0, g1):
@@ -351,9 +373,9 @@ def discrete_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compi
     stop,
 ):
     """Discrete check at ``times`` (prediction clock), serial (``nogil``: bring your own threads)."""
-    for p in range(scene[4].shape[0]):
+    for p in range(scene[ECORE].shape[0]):
         _plan_poses(scene, p, times, epose, eok, eaabb, margin)
-    for j in range(scene[12].shape[0]):
+    for j in range(scene[SACT].shape[0]):
         _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin)
     for g in range(groups.shape[0] - 1):
         if stop[0] != 0:  # the deadline passed or the work was cancelled
@@ -418,152 +440,15 @@ def discrete_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - com
     stop,
 ):
     """Parallel twin of :func:`discrete_serial` (prange over movers, then over plan groups)."""
-    # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
-    (
-        a0,
-        a1,
-        a2,
-        a3,
-        a4,
-        a5,
-        a6,
-        a7,
-        a8,
-        a9,
-        a10,
-        a11,
-        a12,
-        a13,
-        a14,
-        a15,
-        a16,
-        a17,
-        a18,
-        a19,
-        a20,
-        a21,
-        a22,
-        a23,
-        a24,
-        a25,
-        a26,
-        a27,
-        a28,
-        a29,
-        a30,
-        a31,
-    ) = scene
-    for p in prange(a4.shape[0]):
-        sc1 = (
-            a0,
-            a1,
-            a2,
-            a3,
-            a4,
-            a5,
-            a6,
-            a7,
-            a8,
-            a9,
-            a10,
-            a11,
-            a12,
-            a13,
-            a14,
-            a15,
-            a16,
-            a17,
-            a18,
-            a19,
-            a20,
-            a21,
-            a22,
-            a23,
-            a24,
-            a25,
-            a26,
-            a27,
-            a28,
-            a29,
-            a30,
-            a31,
-        )
-        _plan_poses(sc1, p, times, epose, eok, eaabb, margin)
-    for j in prange(a12.shape[0]):
-        sc2 = (
-            a0,
-            a1,
-            a2,
-            a3,
-            a4,
-            a5,
-            a6,
-            a7,
-            a8,
-            a9,
-            a10,
-            a11,
-            a12,
-            a13,
-            a14,
-            a15,
-            a16,
-            a17,
-            a18,
-            a19,
-            a20,
-            a21,
-            a22,
-            a23,
-            a24,
-            a25,
-            a26,
-            a27,
-            a28,
-            a29,
-            a30,
-            a31,
-        )
-        _slot_poses(sc2, j, times, spose, sok, sdefined, srect, saabb, margin)
+    for p in prange(scene[ECORE].shape[0]):
+        _plan_poses(scene, p, times, epose, eok, eaabb, margin)
+    for j in prange(scene[SACT].shape[0]):
+        _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin)
     for g in prange(groups.shape[0] - 1):
         if stop[0] != 0:  # the deadline passed or the work was cancelled
             continue
-        sc3 = (
-            a0,
-            a1,
-            a2,
-            a3,
-            a4,
-            a5,
-            a6,
-            a7,
-            a8,
-            a9,
-            a10,
-            a11,
-            a12,
-            a13,
-            a14,
-            a15,
-            a16,
-            a17,
-            a18,
-            a19,
-            a20,
-            a21,
-            a22,
-            a23,
-            a24,
-            a25,
-            a26,
-            a27,
-            a28,
-            a29,
-            a30,
-            a31,
-        )
         _discrete_group(
-            sc3,
+            scene,
             g,
             times,
             groups,

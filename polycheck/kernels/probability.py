@@ -5,7 +5,7 @@ region ``E(t) ⊕ (-R(theta) piece)`` grown by ``piece radius + 2 margin``; its 
 Laplace(mu_x, b_x) × Laplace(mu_y, b_y) along the scale frame, so the probability is the exact integral of
 :mod:`polycheck.kernels.laplace` over that region (per piece; the largest piece value is used, a lower
 bound for multi-piece shapes). Instants whose mass is provably below ``floor`` count as 0. Scene layout:
-:mod:`polycheck.kernels.collide`.
+:mod:`polycheck.kernels._layout`.
 
 Pruning (all bounds are upper bounds, so nothing that matters is skipped):
 
@@ -25,7 +25,33 @@ import numpy as np
 from numba import njit, prange
 
 from polycheck._typing import NDArrayFloat
-from polycheck.kernels.collide import _buffers, _width
+from polycheck.kernels._common import buffers, width
+from polycheck.kernels._layout import (
+    AFRAME,
+    ARHO,
+    ECORE,
+    EEND,
+    EMC,
+    EMF,
+    EMI,
+    EMW,
+    ESTART,
+    HASCONF,
+    LSC,
+    LSDEG,
+    PRAD,
+    PSTART,
+    SACT,
+    SEND,
+    SMC,
+    SMF,
+    SMI,
+    SMW,
+    SSTART,
+    VERTS,
+    VSTART,
+    WSC,
+)
 from polycheck.kernels.geometry import convex_hull
 from polycheck.kernels.laplace import (
     laplace_box_bound,
@@ -41,8 +67,8 @@ SQRT2 = math.sqrt(2.0)
 @njit(cache=True, nogil=True)
 def _scale_at(scene, j: int, t: float) -> tuple[float, float]:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Laplace scales (b_x, b_y) of slot j's centre at t along its scale frame (m)."""
-    smi, smf, smw = scene[8], scene[9], scene[11]
-    lsc, lsdeg, wsc = scene[25], scene[26], scene[27]
+    smi, smf, smw = scene[SMI], scene[SMF], scene[SMW]
+    lsc, lsdeg, wsc = scene[LSC], scene[LSDEG], scene[WSC]
     if smi[j, 0] == 0:
         ks = lsc.shape[1] // 4
         tau = (t - smf[j, 1]) / smf[j, 0]
@@ -66,8 +92,8 @@ def _scale_at(scene, j: int, t: float) -> tuple[float, float]:  # type: ignore[n
 @njit(cache=True, nogil=True)
 def _scale_max(scene, j: int, a: float, b: float, work: NDArrayFloat) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
     """Largest Laplace scale of slot j on [a, b] (either axis), from Bernstein bounds of log b."""
-    smi, smf, smw = scene[8], scene[9], scene[11]
-    lsc, lsdeg, wsc = scene[25], scene[26], scene[27]
+    smi, smf, smw = scene[SMI], scene[SMF], scene[SMW]
+    lsc, lsdeg, wsc = scene[LSC], scene[LSDEG], scene[WSC]
     if smi[j, 0] == 0:
         ks = lsc.shape[1] // 4
         ta = (a - smf[j, 1]) / smf[j, 0]
@@ -109,7 +135,7 @@ def _region_bound(scene, p: int, j: int, margin: float, e0, e1, e2, e3, s0, s1, 
     """Upper bound of the collision probability with the ego at pose (e0, e1, e2, e3) = (x, y, cos, sin) and
     slot j's mean at (s0, s1), Laplace scales (bx, by): the mass of the region's bounding box in the scale
     frame (the ego box's corners grown by the actor's bounding radius and 2 margin)."""
-    ecore, sact, arho, aframe = scene[4], scene[12], scene[20], scene[29]
+    ecore, sact, arho, aframe = scene[ECORE], scene[SACT], scene[ARHO], scene[AFRAME]
     act = sact[j]
     fc = aframe[act, 0]
     fs = aframe[act, 1]
@@ -133,8 +159,8 @@ def _region_bound(scene, p: int, j: int, margin: float, e0, e1, e2, e3, s0, s1, 
 @njit(cache=True, nogil=True)
 def _instant_bound(scene, p: int, j: int, t: float, margin: float, ep, sp) -> float:  # type: ignore[no-untyped-def]  # pragma: no cover
     """:func:`_region_bound` at any instant t (poses evaluated here, left in ``ep``, ``sp``)."""
-    mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
-    mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
+    mover_pose(scene[EMI], scene[EMF], scene[EMC], scene[EMW], p, t, ep)
+    mover_pose(scene[SMI], scene[SMF], scene[SMC], scene[SMW], j, t, sp)
     bx, by = _scale_at(scene, j, t)
     return _region_bound(scene, p, j, margin, ep[0], ep[1], ep[2], ep[3], sp[0], sp[1], bx, by)
 
@@ -146,12 +172,12 @@ def _grid_states(scene, grid, epose, sstate) -> None:  # type: ignore[no-untyped
     Laplace scales (x, y, cos, sin, b_x, b_y). Outside a mover's time range the values are unused."""
     for p in range(epose.shape[0]):
         for i in range(grid.shape[0]):
-            mover_pose(scene[0], scene[1], scene[2], scene[3], p, grid[i], epose[p, i])
+            mover_pose(scene[EMI], scene[EMF], scene[EMC], scene[EMW], p, grid[i], epose[p, i])
     for j in range(sstate.shape[0]):
-        if not scene[28][j]:
+        if not scene[HASCONF][j]:
             continue
         for i in range(grid.shape[0]):
-            mover_pose(scene[8], scene[9], scene[10], scene[11], j, grid[i], sstate[j, i])
+            mover_pose(scene[SMI], scene[SMF], scene[SMC], scene[SMW], j, grid[i], sstate[j, i])
             bx, by = _scale_at(scene, j, grid[i])
             sstate[j, i, 4] = bx
             sstate[j, i, 5] = by
@@ -192,18 +218,18 @@ def _instant_probability(  # type: ignore[no-untyped-def]  # pragma: no cover - 
     hull,
 ) -> tuple[float, int]:
     """``(probability at t or 0 when provably <= max(floor, best), integrals evaluated)``."""
-    ecore, sact = scene[4], scene[12]
+    ecore, sact = scene[ECORE], scene[SACT]
     pstart, vstart, prad, verts, arho, aframe = (
-        scene[16],
-        scene[17],
-        scene[18],
-        scene[19],
-        scene[20],
-        scene[29],
+        scene[PSTART],
+        scene[VSTART],
+        scene[PRAD],
+        scene[VERTS],
+        scene[ARHO],
+        scene[AFRAME],
     )
     ep, sp = buf[4], buf[11]
-    mover_pose(scene[0], scene[1], scene[2], scene[3], p, t, ep)
-    ok = mover_pose(scene[8], scene[9], scene[10], scene[11], j, t, sp)
+    mover_pose(scene[EMI], scene[EMF], scene[EMC], scene[EMW], p, t, ep)
+    ok = mover_pose(scene[SMI], scene[SMF], scene[SMC], scene[SMW], j, t, sp)
     bx, by = _scale_at(scene, j, t)
     act = sact[j]
     fc = aframe[act, 0]
@@ -280,11 +306,11 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
 
     ``grid`` holds the instants (sorted); slab k owns ``grid[grid_lo[k]:grid_hi[k]]``.
     """
-    sact, sstart, send, hasconf = scene[12], scene[13], scene[14], scene[28]
-    estart, eend, arho = scene[6], scene[7], scene[20]
+    sact, sstart, send, hasconf = scene[SACT], scene[SSTART], scene[SEND], scene[HASCONF]
+    estart, eend, arho = scene[ESTART], scene[EEND], scene[ARHO]
     n_slabs = edges.shape[0] - 1
     n_slots = sact.shape[0]
-    buf = _buffers(_width(scene))
+    buf = buffers(width(scene))
     px = np.zeros(256)
     py = np.zeros(256)
     pts = np.zeros((256, 2))
@@ -377,12 +403,12 @@ def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - co
 
 @njit(cache=True, nogil=True)
 def _slot_scale_max(scene, edges, svalid, smax) -> None:  # type: ignore[no-untyped-def]  # pragma: no cover
-    work = np.zeros((8, _width(scene)))
+    work = np.zeros((8, width(scene)))
     for j in range(smax.shape[0]):
         for k in range(edges.shape[0] - 1):
-            if svalid[j, k] and scene[28][j]:
-                a = max(edges[k], scene[13][j])
-                b = min(edges[k + 1], scene[14][j])
+            if svalid[j, k] and scene[HASCONF][j]:
+                a = max(edges[k], scene[SSTART][j])
+                b = min(edges[k + 1], scene[SEND][j])
                 smax[j, k] = _scale_max(scene, j, a, b, work)
             else:
                 smax[j, k] = 1.0
@@ -411,8 +437,8 @@ def probability_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - co
 ):
     """Per (plan, slot) maximum collision probability over the instants ``grid`` (and contacts), serial."""
     _slot_scale_max(scene, edges, svalid, smax)
-    epose = np.empty((scene[4].shape[0], grid.shape[0], 4))
-    sstate = np.empty((scene[12].shape[0], grid.shape[0], 6))
+    epose = np.empty((scene[ECORE].shape[0], grid.shape[0], 4))
+    sstate = np.empty((scene[SACT].shape[0], grid.shape[0], 6))
     _grid_states(scene, grid, epose, sstate)
     for g in range(groups.shape[0] - 1):
         if stop[0] != 0:  # the deadline passed or the work was cancelled
@@ -464,83 +490,14 @@ def probability_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - 
 ):
     """Parallel twin of :func:`probability_serial` (prange over plan groups)."""
     _slot_scale_max(scene, edges, svalid, smax)
-    epose = np.empty((scene[4].shape[0], grid.shape[0], 4))
-    sstate = np.empty((scene[12].shape[0], grid.shape[0], 6))
+    epose = np.empty((scene[ECORE].shape[0], grid.shape[0], 4))
+    sstate = np.empty((scene[SACT].shape[0], grid.shape[0], 6))
     _grid_states(scene, grid, epose, sstate)
-    # numba cannot pass tuples into a parallel loop body: unpack here, rebuild inside
-    (
-        a0,
-        a1,
-        a2,
-        a3,
-        a4,
-        a5,
-        a6,
-        a7,
-        a8,
-        a9,
-        a10,
-        a11,
-        a12,
-        a13,
-        a14,
-        a15,
-        a16,
-        a17,
-        a18,
-        a19,
-        a20,
-        a21,
-        a22,
-        a23,
-        a24,
-        a25,
-        a26,
-        a27,
-        a28,
-        a29,
-        a30,
-        a31,
-    ) = scene
     for g in prange(groups.shape[0] - 1):
         if stop[0] != 0:  # the deadline passed or the work was cancelled
             continue
-        sc1 = (
-            a0,
-            a1,
-            a2,
-            a3,
-            a4,
-            a5,
-            a6,
-            a7,
-            a8,
-            a9,
-            a10,
-            a11,
-            a12,
-            a13,
-            a14,
-            a15,
-            a16,
-            a17,
-            a18,
-            a19,
-            a20,
-            a21,
-            a22,
-            a23,
-            a24,
-            a25,
-            a26,
-            a27,
-            a28,
-            a29,
-            a30,
-            a31,
-        )
         _probability_group(
-            sc1,
+            scene,
             g,
             groups,
             order,
