@@ -5,17 +5,11 @@ console table and the JSON rows.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-
-
-from kernel_rows import PEER_SETUP, Row, Section, pc_key  # noqa: E402
+from kernel_rows import PEER_SETUP, Row, Section, pc_key
 
 
 def evaluate_targets(rows: dict[str, Row], targets: list[dict[str, Any]]) -> None:

@@ -8,22 +8,16 @@ Adding a row: a builder call in its ``section_*`` (and, for a target, an entry i
 from __future__ import annotations
 
 import gc
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
+import kernel_scenes as ks
 import numpy as np
+import peers
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-
-import kernel_scenes as ks  # noqa: E402
-import peers  # noqa: E402
-
-from polycheck.checking import check  # noqa: E402
+from polycheck.checking import check
 
 
 @dataclass

@@ -4,18 +4,12 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
 from typing import Any
 
+import kernel_scenes as ks
 import numpy as np
-
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-
-import kernel_scenes as ks  # noqa: E402
-import peers  # noqa: E402
-from kernel_rows import Row, Section  # noqa: E402
+import peers
+from kernel_rows import Row, Section
 
 CONTINUOUS_TOL = 1e-3  # check()'s default tol (s)
 

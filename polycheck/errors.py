@@ -23,46 +23,35 @@ class DataError(ValueError):
         return (type(self), (self.file, self.element, self.reason))
 
 
-class ArgumentError(ValueError):
+class _Located(Exception):
+    """``field`` / ``index`` / ``path`` of a located argument error (see :class:`ArgumentError`)."""
+
+    def __init__(
+        self,
+        message: str,
+        field: str,
+        index: tuple[int, ...] = (),
+        path: tuple[str | int, ...] | None = None,
+    ) -> None:
+        self.field = str(field)
+        self.index = tuple(int(i) for i in index)
+        self.path: tuple[str | int, ...] = (self.field, *self.index) if path is None else tuple(path)
+        super().__init__(message)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (str(self), self.field, self.index, self.path))
+
+
+class ArgumentError(_Located, ValueError):
     """A bad argument of a library call, located: ``field`` names the argument (``"pred"``, ``"plans"``,
     ``"margin"``, ``"actors"``, ...), ``index`` the position inside it (e.g. ``(actor, mode)`` of ``pred``,
     ``(plan,)`` of ``plans``) and ``path`` the whole location (``("actors", 0, "modes", 1, "log_scale")``;
     default ``(field, *index)``), so a caller can point at its own input without parsing the message."""
 
-    def __init__(
-        self,
-        message: str,
-        field: str,
-        index: tuple[int, ...] = (),
-        path: tuple[str | int, ...] | None = None,
-    ) -> None:
-        self.field = str(field)
-        self.index = tuple(int(i) for i in index)
-        self.path: tuple[str | int, ...] = (self.field, *self.index) if path is None else tuple(path)
-        super().__init__(message)
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        return (type(self), (str(self), self.field, self.index, self.path))
-
-
-class ArgumentTypeError(TypeError):
+class ArgumentTypeError(_Located, TypeError):
     """:class:`ArgumentError`'s twin for an argument of the wrong type (the same ``field`` / ``index`` /
     ``path``)."""
-
-    def __init__(
-        self,
-        message: str,
-        field: str,
-        index: tuple[int, ...] = (),
-        path: tuple[str | int, ...] | None = None,
-    ) -> None:
-        self.field = str(field)
-        self.index = tuple(int(i) for i in index)
-        self.path: tuple[str | int, ...] = (self.field, *self.index) if path is None else tuple(path)
-        super().__init__(message)
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        return (type(self), (str(self), self.field, self.index, self.path))
 
 
 @contextmanager

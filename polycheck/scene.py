@@ -18,6 +18,9 @@ from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle, Polygon, Shape, convex_hull_ccw
 
+#: Box corners as multiples of the half extents, counter-clockwise from front-left.
+_CORNER_SIGNS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+
 MoverTable = tuple[NDArrayInt, NDArrayFloat, NDArrayFloat, NDArrayFloat]
 #: pstart, vstart, prad, verts, arho, ahull, ahull_n, ahull_r, acrho, abox (see :class:`_SlotTables`)
 ShapeArrays = tuple[
@@ -66,8 +69,7 @@ def _plan_tables(plans: EgoPlans) -> tuple[MoverTable, NDArrayFloat, NDArrayFloa
         plans._wp_count,
     )
     half = plans._extent / 2.0
-    signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
-    core = signs[None, :, :] * half[:, None, :]
+    core = _CORNER_SIGNS[None, :, :] * half[:, None, :]
     core[:, :, 0] += plans._ref_offset[:, None]
     rho = np.max(np.hypot(core[..., 0], core[..., 1]), axis=1) if n else np.zeros(0)
     cached = (table, np.ascontiguousarray(core), rho)
@@ -158,8 +160,7 @@ def _box_arrays(extent: NDArrayFloat) -> ShapeArrays:
     vectorised (a planner's fresh predictions: no shape objects are made)."""
     n = extent.shape[0]
     half = extent / 2.0
-    signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])  # CCW from front-left
-    corners = signs[None, :, :] * half[:, None, :]  # (A, 4, 2)
+    corners = _CORNER_SIGNS[None, :, :] * half[:, None, :]  # (A, 4, 2)
     rho = np.hypot(half[:, 0], half[:, 1])
     m = max(n, 1)
     ahull = np.zeros((m, 4 if n else 1, 2))
