@@ -17,8 +17,7 @@ from polycheck import basis
 from polycheck._typing import ArrayLike, NDArrayFloat, NDArrayInt
 from polycheck._validation import as_float_array, first_true_index, format_index, readonly
 from polycheck.kernels.tables import scan_waypoints
-
-POLY, WAYPOINTS = 0, 1
+from polycheck.movers import POLY, WAYPOINTS, Derived, Movers
 
 
 def _per_plan(name: str, value: ArrayLike, n_plans: int, trailing: tuple[int, ...] = ()) -> NDArrayFloat:
@@ -69,17 +68,12 @@ class EgoPlans:
         start_time, end_time: ``(P,)`` s on the plan clock.
     """
 
-    def __init__(self) -> None:  # use the constructors below
-        self._kind = np.zeros(0, dtype=np.int64)
-        self._extent = np.zeros((0, 2))
-        self._ref_offset = np.zeros(0)
-        self._mean = np.zeros((0, 4, 1))
-        self._poly_horizon = np.zeros(0)
-        self._wp_times = np.zeros((0, 0))
-        self._wp_poses = np.zeros((0, 0, 3))
-        self._wp_count = np.zeros(0, dtype=np.int64)
-        self._start = np.zeros(0)
-        self._end = np.zeros(0)
+    def __init__(self, movers: Movers, extent: NDArrayFloat, ref_offset: NDArrayFloat) -> None:
+        """Internal: use the constructors below (they validate; this does not)."""
+        self.movers = movers  # (P,) rows on the plan clock
+        self._extent = extent
+        self._ref_offset = ref_offset
+        self.derived = Derived()
 
     @staticmethod
     def _common(extent: ArrayLike, ref_offset: ArrayLike, n_plans: int) -> tuple[NDArrayFloat, NDArrayFloat]:
@@ -196,24 +190,16 @@ class EgoPlans:
         ends: NDArrayFloat | None,
     ) -> EgoPlans:
         """The plans of validated, padded, unwrapped waypoint tables (``count`` waypoints each)."""
-        n_plans = count.shape[0]
-        start = wp_times[:, 0].copy()
-        end = wp_times[np.arange(n_plans), count - 1].copy()
+        end = None
         if ends is not None:
+            start = wp_times[:, 0]
+            end = wp_times[np.arange(count.shape[0]), count - 1]
             early = ends < start
             if early.any():
                 p = int(np.flatnonzero(early)[0])
                 raise ValueError(f"end_time[{p}] = {float(ends[p])!r} s: before the plan's first waypoint")
             end = np.minimum(ends, end)
-        self = cls()
-        self._kind = np.full(n_plans, WAYPOINTS, dtype=np.int64)
-        self._extent, self._ref_offset = ext, offset
-        self._mean = np.zeros((n_plans, 4, 1))
-        self._mean[:, 3, 0] = 1.0
-        self._poly_horizon = np.ones(n_plans)
-        self._wp_times, self._wp_poses, self._wp_count = wp_times, wp_poses, count
-        self._start, self._end = start, end
-        return self
+        return cls(Movers.waypoints(wp_times, wp_poses, count, end), ext, offset)
 
     @classmethod
     def from_polynomials(
@@ -235,15 +221,7 @@ class EgoPlans:
             i = int(np.flatnonzero(T <= 0)[0])
             raise ValueError(f"horizon[{i}] = {float(T[i])!r}: expected > 0 seconds")
         ext, offset = cls._common(extent, ref_offset, n_plans)
-        self = cls()
-        self._kind = np.full(n_plans, POLY, dtype=np.int64)
-        self._extent, self._ref_offset = ext, offset
-        self._mean, self._poly_horizon = mean_arr, T
-        self._wp_times = np.zeros((n_plans, 1))
-        self._wp_poses = np.zeros((n_plans, 1, 3))
-        self._wp_count = np.zeros(n_plans, dtype=np.int64)
-        self._start, self._end = np.zeros(n_plans), T.copy()
-        return self
+        return cls(Movers.polynomials(mean_arr, T, n_points=1), ext, offset)
 
     @classmethod
     def concat(cls, *batches: EgoPlans) -> EgoPlans:
@@ -253,49 +231,28 @@ class EgoPlans:
         for i, b in enumerate(batches):
             if not isinstance(b, EgoPlans):
                 raise TypeError(f"concat: argument {i} is {type(b).__name__}, expected EgoPlans")
-        size = max(b._mean.shape[-1] for b in batches)
-        n_points = max(b._wp_times.shape[-1] for b in batches)
-        self = cls()
-        means, times, poses = [], [], []
-        for b in batches:
-            m = np.zeros((b.n_plans, 4, size))
-            m[:, :, : b._mean.shape[-1]] = b._mean
-            means.append(m)
-            k = b._wp_times.shape[-1]
-            t = np.zeros((b.n_plans, n_points))
-            ps = np.zeros((b.n_plans, n_points, 3))
-            t[:, :k], ps[:, :k] = b._wp_times, b._wp_poses
-            if k and n_points > k:
-                t[:, k:], ps[:, k:] = b._wp_times[:, -1:], b._wp_poses[:, -1:]
-            times.append(t)
-            poses.append(ps)
-        self._kind = np.concatenate([b._kind for b in batches])
-        self._extent = np.concatenate([b._extent for b in batches])
-        self._ref_offset = np.concatenate([b._ref_offset for b in batches])
-        self._mean = np.concatenate(means)
-        self._poly_horizon = np.concatenate([b._poly_horizon for b in batches])
-        self._wp_times, self._wp_poses = np.concatenate(times), np.concatenate(poses)
-        self._wp_count = np.concatenate([b._wp_count for b in batches])
-        self._start = np.concatenate([b._start for b in batches])
-        self._end = np.concatenate([b._end for b in batches])
-        return self
+        return cls(
+            Movers.stack([b.movers for b in batches]),
+            np.concatenate([b._extent for b in batches]),
+            np.concatenate([b._ref_offset for b in batches]),
+        )
 
     # -- attributes -------------------------------------------------------------------------------------
     @property
     def n_plans(self) -> int:
         """P."""
-        return int(self._kind.shape[0])
+        return int(self.movers.kind.shape[0])
 
     def __len__(self) -> int:
         return self.n_plans
 
     def __repr__(self) -> str:
-        return f"EgoPlans(plans={self.n_plans}, waypoint_plans={int((self._kind == WAYPOINTS).sum())})"
+        return f"EgoPlans(plans={self.n_plans}, waypoint_plans={int((self.movers.kind == WAYPOINTS).sum())})"
 
     @property
     def kind(self) -> NDArrayInt:
         """``(P,)`` 0 = polynomial, 1 = waypoints."""
-        view: NDArrayInt = self._kind.view()
+        view: NDArrayInt = self.movers.kind.view()
         view.flags.writeable = False
         return view
 
@@ -312,23 +269,16 @@ class EgoPlans:
     @property
     def start_time(self) -> NDArrayFloat:
         """``(P,)`` s on the plan clock."""
-        return readonly(self._start)
+        return readonly(self.movers.start)
 
     @property
     def end_time(self) -> NDArrayFloat:
         """``(P,)`` s on the plan clock."""
-        return readonly(self._end)
+        return readonly(self.movers.end)
 
     def pose(self, plan: int, t: ArrayLike) -> NDArrayFloat:
         """``(n, 3)`` [x, y, yaw] of the reference point of one plan at plan-clock times ``t``."""
-        if self._kind[plan] == POLY:
-            from polycheck.trajectory import PolyTrajectory
-
-            return PolyTrajectory(self._mean[plan], float(self._poly_horizon[plan])).pose(t)
-        from polycheck.predictions import WaypointTrajectory
-
-        k = int(self._wp_count[plan])
-        return WaypointTrajectory(self._wp_times[plan, :k], self._wp_poses[plan, :k]).pose(t)
+        return np.asarray(self.movers.trajectory((plan,)).pose(t), dtype=np.float64)
 
     def box_pose(self, plan: int, t: ArrayLike) -> NDArrayFloat:
         """``(n, 3)`` [x, y, yaw] of the ego box centre (``ref_offset`` ahead of the reference point)."""
@@ -340,27 +290,20 @@ class EgoPlans:
 
     def waypoints(self, plan: int) -> tuple[NDArrayFloat, NDArrayFloat]:
         """``(times (K,), poses (K, 3))`` of a waypoint plan (plan clock; yaw unwrapped)."""
-        if self._kind[plan] != WAYPOINTS:
+        mv = self.movers
+        if mv.kind[plan] != WAYPOINTS:
             raise ValueError(f"plan {plan} is a polynomial plan (see polynomial())")
-        k = int(self._wp_count[plan])
-        return readonly(self._wp_times[plan, :k]), readonly(self._wp_poses[plan, :k])
+        k = int(mv.wp_count[plan])
+        return readonly(mv.wp_times[plan, :k]), readonly(mv.wp_poses[plan, :k])
 
     def polynomial(self, plan: int) -> tuple[NDArrayFloat, float]:
         """``(mean (4, d + 1), horizon s)`` of a polynomial plan."""
-        if self._kind[plan] != POLY:
+        mv = self.movers
+        if mv.kind[plan] != POLY:
             raise ValueError(f"plan {plan} is a waypoint plan (see waypoints())")
-        return readonly(self._mean[plan]), float(self._poly_horizon[plan])
+        return readonly(mv.mean[plan]), float(mv.poly_horizon[plan])
 
     def select(self, index: Sequence[int] | NDArrayInt | slice) -> EgoPlans:
         """A sub-batch of plans (numpy indexing on the plan axis)."""
         idx = np.arange(self.n_plans)[index]
-        out = EgoPlans()
-        out._kind, out._extent, out._ref_offset = self._kind[idx], self._extent[idx], self._ref_offset[idx]
-        out._mean, out._poly_horizon = self._mean[idx], self._poly_horizon[idx]
-        out._wp_times, out._wp_poses, out._wp_count = (
-            self._wp_times[idx],
-            self._wp_poses[idx],
-            self._wp_count[idx],
-        )
-        out._start, out._end = self._start[idx], self._end[idx]
-        return out
+        return EgoPlans(self.movers.take(idx), self._extent[idx], self._ref_offset[idx])

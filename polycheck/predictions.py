@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from polycheck import basis
-from polycheck._typing import ArrayLike, NDArrayFloat, NDArrayInt
+from polycheck._typing import ArrayLike, NDArrayBool, NDArrayFloat, NDArrayInt
 from polycheck._validation import (
     as_float_array,
     as_positive_float,
@@ -33,9 +33,13 @@ from polycheck._validation import (
     readonly,
 )
 from polycheck.errors import ArgumentError, ArgumentTypeError, located
+from polycheck.movers import POLY as POLY
+from polycheck.movers import WAYPOINTS as WAYPOINTS
+from polycheck.movers import Derived, Movers
+from polycheck.movers import WaypointTrajectory as WaypointTrajectory
 from polycheck.shapes import Box, Shape, as_shape, extent_of
+from polycheck.trajectory import PolyTrajectory
 
-POLY, WAYPOINTS = 0, 1
 PROBABILITY_SUM_SLACK = 1e-6
 #: Laplace scales must lie in [SCALE_MIN, SCALE_MAX] metres (log-scale polynomials: their Bernstein control
 #: points over the horizon): beyond, ``exp`` and the probability integrals overflow or underflow.
@@ -208,17 +212,10 @@ class Predictions:
                 raise ValueError(f"log_scale: degree must be in 0..{basis.MAX_DEGREE}, got shape {ls.shape}")
             check_log_scale("log_scale", ls[:, :, :2])
         self._init_common(prob, extent, scale_frame, ids, shapes, n_actors, n_modes)
-        self._kind = np.zeros((n_actors, n_modes), dtype=np.int64)
-        self._mean = mean_arr
-        self._poly_horizon = np.full((n_actors, n_modes), T)
+        self.movers = Movers.polynomials(mean_arr, np.full((n_actors, n_modes), T))
         self._log_scale = ls
         self._has_scale = np.full((n_actors, n_modes), ls is not None)
-        self._wp_times = np.zeros((n_actors, n_modes, 0))
-        self._wp_poses = np.zeros((n_actors, n_modes, 0, 3))
-        self._wp_count = np.zeros((n_actors, n_modes), dtype=np.int64)
         self._wp_scales: NDArrayFloat | None = None
-        self._start = np.zeros((n_actors, n_modes))
-        self._end = np.full((n_actors, n_modes), T)
         self._horizon = T
 
     def _init_common(
@@ -276,6 +273,7 @@ class Predictions:
         self._shapes: tuple[Shape, ...] | None = None if shape_list is None else tuple(shape_list)
         self._scale_frame = frame
         self._ids = tuple(id_list)
+        self.derived = Derived()
 
     # -- alternative constructors ----------------------------------------------------------------------
     @classmethod
@@ -313,18 +311,14 @@ class Predictions:
         if scales is not None:
             sc = as_float_array("scales", scales, shape=(n_actors, n_modes, t.shape[0], 2), copy=True)
             check_scales("scales", sc)
-        self._kind = np.full((n_actors, n_modes), WAYPOINTS, dtype=np.int64)
-        self._mean = np.zeros((n_actors, n_modes, 4, 1))
-        self._mean[..., 3, 0] = 1.0
-        self._poly_horizon = np.ones((n_actors, n_modes))
+        self.movers = Movers.waypoints(
+            np.ascontiguousarray(np.broadcast_to(t, (n_actors, n_modes, t.shape[0]))),
+            unwrapped,
+            np.full((n_actors, n_modes), t.shape[0], dtype=np.int64),
+        )
         self._log_scale = None
         self._has_scale = np.full((n_actors, n_modes), sc is not None)
-        self._wp_times = np.ascontiguousarray(np.broadcast_to(t, (n_actors, n_modes, t.shape[0])))
-        self._wp_poses = unwrapped
-        self._wp_count = np.full((n_actors, n_modes), t.shape[0], dtype=np.int64)
         self._wp_scales = sc
-        self._start = np.full((n_actors, n_modes), float(t[0]))
-        self._end = np.full((n_actors, n_modes), float(t[-1]))
         self._horizon = float(t[-1])
         return self
 
@@ -463,37 +457,34 @@ class Predictions:
                 n_modes,
             )
         components = 4 if ls_components == {4} else 2
-        self._kind = np.full((n_actors, n_modes), POLY, dtype=np.int64)
-        self._mean = np.zeros((n_actors, n_modes, 4, size))
-        self._mean[..., 3, 0] = 1.0  # padding slots: a valid heading
-        self._poly_horizon = np.full((n_actors, n_modes), 1.0 if T is None else T)
+        mean = np.zeros((n_actors, n_modes, 4, size))
+        mean[..., 3, 0] = 1.0  # padding slots: a valid heading
+        mv = Movers.polynomials(
+            mean, np.full((n_actors, n_modes), 1.0 if T is None else T), n_points, end=0.0 if T is None else T
+        )
+        self.movers = mv
         self._log_scale = np.zeros((n_actors, n_modes, components, ls_size)) if log_scales else None
         self._has_scale = np.zeros((n_actors, n_modes), dtype=bool)
-        self._wp_times = np.zeros((n_actors, n_modes, n_points))
-        self._wp_poses = np.zeros((n_actors, n_modes, n_points, 3))
-        self._wp_count = np.zeros((n_actors, n_modes), dtype=np.int64)
         self._wp_scales = (
             np.ones((n_actors, n_modes, n_points, 2)) if any(v[2] is not None for v in wp.values()) else None
         )
-        self._start = np.zeros((n_actors, n_modes))
-        self._end = np.full((n_actors, n_modes), 0.0 if T is None else T)
         for (a, m), arr in means.items():
-            self._mean[a, m] = 0.0
-            self._mean[a, m, :, : arr.shape[1]] = arr
+            mv.mean[a, m] = 0.0
+            mv.mean[a, m, :, : arr.shape[1]] = arr
         for (a, m), ls in log_scales.items():
             assert self._log_scale is not None
             self._log_scale[a, m, :, : ls.shape[1]] = ls[:components]
             self._has_scale[a, m] = True
         for (a, m), (t, poses, sc) in wp.items():
             k = t.shape[0]
-            self._kind[a, m] = WAYPOINTS
-            self._wp_times[a, m, :k] = t
-            self._wp_times[a, m, k:] = t[-1]
-            self._wp_poses[a, m, :k] = poses
-            self._wp_poses[a, m, k:] = poses[-1]
-            self._wp_count[a, m] = k
-            self._start[a, m] = t[0]
-            self._end[a, m] = t[-1]
+            mv.kind[a, m] = WAYPOINTS
+            mv.wp_times[a, m, :k] = t
+            mv.wp_times[a, m, k:] = t[-1]
+            mv.wp_poses[a, m, :k] = poses
+            mv.wp_poses[a, m, k:] = poses[-1]
+            mv.wp_count[a, m] = k
+            mv.start[a, m] = t[0]
+            mv.end[a, m] = t[-1]
             if sc is not None:
                 assert self._wp_scales is not None
                 self._wp_scales[a, m, :k] = sc
@@ -515,8 +506,7 @@ class Predictions:
             if not isinstance(p, Predictions):
                 raise TypeError(f"concat: argument {i} is {type(p).__name__}, expected Predictions")
         n_modes = max(p.n_modes for p in sets)
-        size = max(p._mean.shape[-1] for p in sets)
-        n_points = max(p._wp_times.shape[-1] for p in sets)
+        n_points = max(p.movers.n_points for p in sets)
         scaled = [p for p in sets if p._log_scale is not None]
         ls_size = max((p._log_scale.shape[-1] for p in scaled if p._log_scale is not None), default=1)
         components = (
@@ -524,47 +514,26 @@ class Predictions:
             if scaled and all(p._log_scale is not None and p._log_scale.shape[2] == 4 for p in scaled)
             else 2
         )
-        any_wp_scales = any(p._wp_scales is not None for p in sets)
-
-        def pad(arr: NDArrayFloat, shape: tuple[int, ...], fill: float = 0.0) -> NDArrayFloat:
-            out = np.full(shape, fill)
-            out[tuple(slice(0, n) for n in arr.shape)] = arr
-            return out
-
-        parts: dict[str, list[Any]] = {
-            k: [] for k in ("kind", "mean", "ph", "ls", "has", "wt", "wp", "wc", "ws", "start", "end", "prob")
-        }
+        log_scales, has_scale, wp_scales, prob = [], [], [], []
         for p in sets:
             a = p.n_actors
-            mean = pad(p._mean, (a, n_modes, 4, size))
-            mean[:, p.n_modes :, 3, 0] = 1.0
-            parts["mean"].append(mean)
-            parts["kind"].append(pad(p._kind.astype(np.float64), (a, n_modes)).astype(np.int64))
-            parts["ph"].append(pad(p._poly_horizon, (a, n_modes), 1.0))
+            ls = np.zeros((a, n_modes, components, ls_size))
             if p._log_scale is not None:
-                parts["ls"].append(pad(p._log_scale[:, :, :components], (a, n_modes, components, ls_size)))
-            else:
-                parts["ls"].append(np.zeros((a, n_modes, components, ls_size)))
-            parts["has"].append(pad(p._has_scale.astype(np.float64), (a, n_modes)).astype(bool))
-            wt = pad(p._wp_times, (a, n_modes, n_points))
-            wp_ = pad(p._wp_poses, (a, n_modes, n_points, 3))
-            k = p._wp_times.shape[-1]
-            if k and n_points > k:  # repeat the last waypoint into the padding (never read)
-                wt[:, :, k:] = p._wp_times[:, :, -1:]
-                wp_[:, :, k:] = p._wp_poses[:, :, -1:]
-            parts["wt"].append(wt)
-            parts["wp"].append(wp_)
-            parts["wc"].append(pad(p._wp_count.astype(np.float64), (a, n_modes)).astype(np.int64))
+                ls[:, : p.n_modes, :, : p._log_scale.shape[-1]] = p._log_scale[:, :, :components]
+            log_scales.append(ls)
+            has = np.zeros((a, n_modes), dtype=bool)
+            has[:, : p.n_modes] = p._has_scale
+            has_scale.append(has)
             ws = np.ones((a, n_modes, n_points, 2))
             if p._wp_scales is not None:
-                ws[:, : p.n_modes, :k] = p._wp_scales
-            parts["ws"].append(ws)
-            parts["start"].append(pad(p._start, (a, n_modes)))
-            parts["end"].append(pad(p._end, (a, n_modes)))
-            parts["prob"].append(pad(p._prob, (a, n_modes)))
+                ws[:, : p.n_modes, : p._wp_scales.shape[2]] = p._wp_scales
+            wp_scales.append(ws)
+            pr = np.zeros((a, n_modes))
+            pr[:, : p.n_modes] = p._prob
+            prob.append(pr)
         self = cls.__new__(cls)
         self._init_common(
-            np.concatenate(parts["prob"]),
+            np.concatenate(prob),
             np.concatenate([p._extent for p in sets]),
             np.concatenate([p._scale_frame for p in sets]),
             [i for p in sets for i in p._ids],
@@ -572,17 +541,10 @@ class Predictions:
             sum(p.n_actors for p in sets),
             n_modes,
         )
-        self._kind = np.concatenate(parts["kind"])
-        self._mean = np.concatenate(parts["mean"])
-        self._poly_horizon = np.concatenate(parts["ph"])
-        self._log_scale = np.concatenate(parts["ls"]) if scaled else None
-        self._has_scale = np.concatenate(parts["has"])
-        self._wp_times = np.concatenate(parts["wt"])
-        self._wp_poses = np.concatenate(parts["wp"])
-        self._wp_count = np.concatenate(parts["wc"])
-        self._wp_scales = np.concatenate(parts["ws"]) if any_wp_scales else None
-        self._start = np.concatenate(parts["start"])
-        self._end = np.concatenate(parts["end"])
+        self.movers = Movers.stack([p.movers for p in sets], (n_modes,))
+        self._log_scale = np.concatenate(log_scales) if scaled else None
+        self._has_scale = np.concatenate(has_scale)
+        self._wp_scales = np.concatenate(wp_scales) if any(p._wp_scales is not None for p in sets) else None
         self._horizon = max(p._horizon for p in sets)
         return self
 
@@ -601,9 +563,9 @@ class Predictions:
         return self.n_actors
 
     def __repr__(self) -> str:
-        n_wp = int((self._kind == WAYPOINTS).sum())
+        n_wp = int((self.movers.kind == WAYPOINTS).sum())
         return (
-            f"Predictions(actors={self.n_actors}, modes={self.n_modes}, degree={self._mean.shape[-1] - 1}, "
+            f"Predictions(actors={self.n_actors}, modes={self.n_modes}, degree={self.movers.size - 1}, "
             f"waypoint_slots={n_wp}, horizon={self._horizon})"
         )
 
@@ -615,7 +577,7 @@ class Predictions:
     @property
     def mean(self) -> NDArrayFloat:
         """``(A, M, 4, d + 1)`` polynomial coefficients (waypoint slots: a constant placeholder)."""
-        return readonly(self._mean)
+        return readonly(self.movers.mean)
 
     @property
     def prob(self) -> NDArrayFloat:
@@ -657,43 +619,55 @@ class Predictions:
     @property
     def kind(self) -> NDArrayInt:
         """``(A, M)`` 0 = polynomial slot, 1 = waypoint slot."""
-        view: NDArrayInt = self._kind.view()
+        view: NDArrayInt = self.movers.kind.view()
         view.flags.writeable = False
         return view
 
     @property
     def start_time(self) -> NDArrayFloat:
         """``(A, M)`` first instant each slot covers (s)."""
-        return readonly(self._start)
+        return readonly(self.movers.start)
 
     @property
     def end_time(self) -> NDArrayFloat:
         """``(A, M)`` last instant each slot covers (s)."""
-        return readonly(self._end)
+        return readonly(self.movers.end)
 
-    def trajectory(self, actor: int, mode: int) -> PolyTrajectoryLike:
-        """The slot's motion as an object with ``pose(t)`` ``(n, 3)`` (a PolyTrajectory or waypoints)."""
-        if self._kind[actor, mode] == POLY:
-            from polycheck.trajectory import PolyTrajectory
+    def trajectory(self, actor: int, mode: int) -> Any:
+        """The slot's motion as an object with ``pose(t)`` ``(n, 3)`` (a PolyTrajectory, with the slot's
+        log-scales where it has them, or a :class:`~polycheck.movers.WaypointTrajectory`)."""
+        mv = self.movers
+        if mv.kind[actor, mode] != POLY:
+            return mv.trajectory((actor, mode))
+        ls = None
+        if self._log_scale is not None and self._has_scale[actor, mode]:
+            ls = self._log_scale[actor, mode]
+        return PolyTrajectory(
+            mv.mean[actor, mode], float(mv.poly_horizon[actor, mode]), ls, self._scale_frame[actor]
+        )
 
-            ls = None
-            if self._log_scale is not None and self._has_scale[actor, mode]:
-                ls = self._log_scale[actor, mode]
-            return PolyTrajectory(
-                self._mean[actor, mode], float(self._poly_horizon[actor, mode]), ls, self._scale_frame[actor]
-            )
-        k = int(self._wp_count[actor, mode])
-        return WaypointTrajectory(self._wp_times[actor, mode, :k], self._wp_poses[actor, mode, :k])
+    @property
+    def has_scale(self) -> NDArrayBool:
+        """``(A, M)`` bool: slots with Laplace scales (log-scales or waypoint scales)."""
+        view: NDArrayBool = self._has_scale.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def waypoint_scale_table(self) -> NDArrayFloat | None:
+        """``(A, M, K, 2)`` Laplace scales (m) of the waypoint slots' c_x, c_y at each waypoint (entries
+        past a slot's ``wp_count`` and of slots without scales are placeholders), or None."""
+        return None if self._wp_scales is None else readonly(self._wp_scales)
 
     def waypoint_scales(self, actor: int, mode: int) -> NDArrayFloat | None:
         """``(K, 2)`` Laplace scales (m) of a waypoint slot's c_x, c_y at its waypoints, or None."""
         if (
-            self._kind[actor, mode] != WAYPOINTS
+            self.movers.kind[actor, mode] != WAYPOINTS
             or self._wp_scales is None
             or not self._has_scale[actor, mode]
         ):
             return None
-        return readonly(self._wp_scales[actor, mode, : int(self._wp_count[actor, mode])])
+        return readonly(self._wp_scales[actor, mode, : int(self.movers.wp_count[actor, mode])])
 
     def pose(self, actor: int, mode: int, t: ArrayLike) -> NDArrayFloat:
         """``(n, 3)`` [x, y, yaw] of one slot at times ``t`` (s) inside its validity interval."""
@@ -714,47 +688,22 @@ class Predictions:
             len(idx),
             self.n_modes,
         )
-        out._kind, out._mean, out._poly_horizon = self._kind[idx], self._mean[idx], self._poly_horizon[idx]
+        out.movers = self.movers.take(idx)
         out._log_scale = None if self._log_scale is None else self._log_scale[idx]
         out._has_scale = self._has_scale[idx]
-        out._wp_times, out._wp_poses, out._wp_count = (
-            self._wp_times[idx],
-            self._wp_poses[idx],
-            self._wp_count[idx],
-        )
         out._wp_scales = None if self._wp_scales is None else self._wp_scales[idx]
-        out._start, out._end = self._start[idx], self._end[idx]
         out._horizon = self._horizon
+        return out
+
+    def with_shapes(self, shapes: Sequence[Shape | None]) -> Predictions:
+        """The same actors and modes with other body shapes (A entries; None = the box of the current
+        extent); extents are those of the new shapes."""
+        out = self.select(np.arange(self.n_actors))
+        out._init_common(
+            self._prob, self._extent, self._scale_frame, self._ids, shapes, self.n_actors, self.n_modes
+        )
         return out
 
     def participating(self, min_probability: float = 0.0) -> NDArrayFloat:
         """``(A, M)`` bool: slots that take part (prob > 0 and prob >= ``min_probability``)."""
         return np.asarray((self._prob > 0) & (self._prob >= min_probability))
-
-
-class WaypointTrajectory:
-    """Linear interpolation of waypoints: position linear, heading linear along the shortest arc.
-
-    Args:
-        times: ``(K,)`` seconds, strictly increasing.
-        poses: ``(K, 3)`` [x, y, yaw] with yaw unwrapped (consecutive differences in (-pi, pi]).
-    """
-
-    def __init__(self, times: ArrayLike, poses: ArrayLike) -> None:
-        self.times = as_float_array("times", times)
-        self.poses = as_float_array("poses", poses, shape=(self.times.shape[0], 3))
-
-    def pose(self, t: ArrayLike) -> NDArrayFloat:
-        """``(n, 3)`` [x, y, yaw] (yaw not wrapped); raises outside ``[times[0], times[-1]]``."""
-        tt = np.atleast_1d(as_float_array("t", t))
-        lo, hi = self.times[0], self.times[-1]
-        bad = (tt < lo - 1e-9) | (tt > hi + 1e-9)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"t[{i}] = {float(tt[i])!r} s: expected {lo} <= t <= {hi} s")
-        if self.times.shape[0] == 1:
-            return np.repeat(self.poses, tt.shape[0], axis=0)
-        return np.stack([np.interp(tt, self.times, self.poses[:, j]) for j in range(3)], axis=-1)
-
-
-PolyTrajectoryLike = Any

@@ -14,6 +14,7 @@ from polycheck._typing import NDArrayFloat, NDArrayInt
 from polycheck.kernels import _layout as L
 from polycheck.kernels.motion import pack_movers
 from polycheck.kernels.tables import median_split_groups
+from polycheck.movers import WAYPOINTS
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.shapes import Box, Circle, Polygon, Shape, convex_hull_ccw
@@ -55,25 +56,18 @@ class Scene:
 def _plan_tables(plans: EgoPlans) -> tuple[MoverTable, NDArrayFloat, NDArrayFloat]:
     """Mover table (plan clock: ``t0 = 0``), ego box corners ``(P, 4, 2)`` and their bounding radius
     ``(P,)``; computed once per plan batch (the value object is immutable) and cached on it."""
-    cached = getattr(plans, "_kernel_tables", None)
+    cached = plans.derived.kernel_tables
     if cached is not None:
         return cached  # type: ignore[no-any-return]
     n = plans.n_plans
-    table = pack_movers(
-        plans._kind,
-        plans._mean,
-        plans._poly_horizon,
-        np.zeros(n),
-        plans._wp_times,
-        plans._wp_poses,
-        plans._wp_count,
-    )
-    half = plans._extent / 2.0
+    mv = plans.movers
+    table = pack_movers(mv.kind, mv.mean, mv.poly_horizon, np.zeros(n), mv.wp_times, mv.wp_poses, mv.wp_count)
+    half = plans.extent / 2.0
     core = _CORNER_SIGNS[None, :, :] * half[:, None, :]
-    core[:, :, 0] += plans._ref_offset[:, None]
+    core[:, :, 0] += plans.ref_offset[:, None]
     rho = np.max(np.hypot(core[..., 0], core[..., 1]), axis=1) if n else np.zeros(0)
     cached = (table, np.ascontiguousarray(core), rho)
-    plans._kernel_tables = cached  # type: ignore[attr-defined]
+    plans.derived.kernel_tables = cached
     return cached
 
 
@@ -116,10 +110,10 @@ def _shape_arrays(
     pred: Predictions, static_pieces: list[tuple[NDArrayFloat, float]], n_all: int
 ) -> ShapeArrays:
     """The kernels' piece tables (see :class:`_SlotTables`) of the actors' shapes, then the static pieces."""
-    cached_shapes = getattr(pred, "_shape_cache", None)
+    cached_shapes = pred.derived.shapes
     if cached_shapes is None:
         cached_shapes = _shape_tables(pred.shapes)
-        pred._shape_cache = cached_shapes  # type: ignore[attr-defined]
+        pred.derived.shapes = cached_shapes
     pieces = list(cached_shapes[0]) + [
         [(np.ascontiguousarray(core, dtype=np.float64), float(r))] for core, r in static_pieces
     ]
@@ -189,15 +183,16 @@ def _slot_tables(pred: Predictions, static_pieces: list[tuple[NDArrayFloat, floa
     """Slots: every actor's modes, then one slot per static piece (mode 0, constant pose at the origin, the
     piece in world coordinates as its body). Without static pieces the result is cached on ``pred``."""
     if not static_pieces:
-        cached = getattr(pred, "_kernel_tables", None)
+        cached = pred.derived.kernel_tables
         if cached is not None:
             return cached  # type: ignore[no-any-return]
     n_actors, n_modes = pred.n_actors, pred.n_modes
     n_static = len(static_pieces)
     n_all = n_actors + n_static
     horizon = float(pred.horizon)
-    size = pred._mean.shape[-1]
-    n_points = max(pred._wp_times.shape[-1], 1)
+    mv = pred.movers.flat()
+    size = mv.size
+    n_points = max(mv.n_points, 1)
     n_slots = n_all * n_modes
     n_dyn = n_actors * n_modes
     kind = np.zeros(n_slots, dtype=np.int64)
@@ -209,46 +204,47 @@ def _slot_tables(pred: Predictions, static_pieces: list[tuple[NDArrayFloat, floa
     wc = np.zeros(n_slots, dtype=np.int64)
     sstart = np.zeros(n_slots)
     send = np.full(n_slots, horizon)
-    kind[:n_dyn] = pred._kind.reshape(-1)
-    coef[:n_dyn] = pred._mean.reshape(-1, 4, size)
-    T[:n_dyn] = pred._poly_horizon.reshape(-1)
-    if pred._wp_times.shape[-1] > 0:
-        wt[:n_dyn, : pred._wp_times.shape[-1]] = pred._wp_times.reshape(n_dyn, -1)
-        wp[:n_dyn, : pred._wp_times.shape[-1]] = pred._wp_poses.reshape(n_dyn, -1, 3)
-    wc[:n_dyn] = pred._wp_count.reshape(-1)
-    sstart[:n_dyn] = np.maximum(pred._start.reshape(-1), 0.0)
-    send[:n_dyn] = np.minimum(pred._end.reshape(-1), horizon)
+    kind[:n_dyn] = mv.kind
+    coef[:n_dyn] = mv.mean
+    T[:n_dyn] = mv.poly_horizon
+    if mv.n_points > 0:
+        wt[:n_dyn, : mv.n_points] = mv.wp_times
+        wp[:n_dyn, : mv.n_points] = mv.wp_poses
+    wc[:n_dyn] = mv.wp_count
+    sstart[:n_dyn] = np.maximum(mv.start, 0.0)
+    send[:n_dyn] = np.minimum(mv.end, horizon)
     sact = np.repeat(np.arange(n_all, dtype=np.int64), n_modes)
     mover = pack_movers(kind, coef, T, np.zeros(n_slots), wt, wp, wc)
 
     shape_arrays = (
-        _box_arrays(pred._extent)
+        _box_arrays(pred.extent)
         if pred.boxes_only and not static_pieces
         else _shape_arrays(pred, static_pieces, n_all)
     )
 
     # confidence regions and probabilities: position log-scales (polynomial slots) or waypoint scales
-    ks = pred._log_scale.shape[-1] if pred._log_scale is not None else 1
+    log_scale, wp_scales = pred.log_scale, pred.waypoint_scale_table
+    ks = log_scale.shape[-1] if log_scale is not None else 1
     lsc = np.zeros((n_slots, 4 * ks))
     lsdeg = np.zeros(n_slots, dtype=np.int64)
     wsc = np.ones((n_slots, n_points, 2))
     hasconf = np.zeros(n_slots, dtype=bool)
-    if pred._log_scale is not None:
-        ls = pred._log_scale[:, :, :2].reshape(n_dyn, 2, ks)
+    if log_scale is not None:
+        ls = log_scale[:, :, :2].reshape(n_dyn, 2, ks)
         lsdeg[:n_dyn] = ks - 1
         lsc[:n_dyn, : 2 * ks] = ls.reshape(n_dyn, 2 * ks)
         if ks > 1:
             dls = np.zeros((n_dyn, 2, ks))
             dls[:, :, : ks - 1] = ls[:, :, 1:] * np.arange(1, ks)
             lsc[:n_dyn, 2 * ks :] = dls.reshape(n_dyn, 2 * ks)
-    if pred._wp_scales is not None:
-        wsc[:n_dyn, : pred._wp_scales.shape[2]] = pred._wp_scales.reshape(n_dyn, -1, 2)
-    hasconf[:n_dyn] = pred._has_scale.reshape(-1)
+    if wp_scales is not None:
+        wsc[:n_dyn, : wp_scales.shape[2]] = wp_scales.reshape(n_dyn, -1, 2)
+    hasconf[:n_dyn] = pred.has_scale.reshape(-1)
     aframe = np.zeros((max(n_all, 1), 2))
     aframe[:, 0] = 1.0
-    aframe[:n_actors, 0] = np.cos(pred._scale_frame)
-    aframe[:n_actors, 1] = np.sin(pred._scale_frame)
-    poly = pred._poly_horizon[pred._kind == 0]
+    aframe[:n_actors, 0] = np.cos(pred.scale_frame)
+    aframe[:n_actors, 1] = np.sin(pred.scale_frame)
+    poly = mv.poly_horizon[mv.kind == 0]
     values, vcounts = (
         np.unique(poly, return_counts=True) if poly.size else (np.array([horizon]), np.array([1]))
     )
@@ -266,7 +262,7 @@ def _slot_tables(pred: Predictions, static_pieces: list[tuple[NDArrayFloat, floa
         float(values[np.argmax(vcounts)]),
     )
     if not static_pieces:
-        pred._kernel_tables = tables  # type: ignore[attr-defined]
+        pred.derived.kernel_tables = tables
     return tables
 
 
@@ -289,8 +285,8 @@ def build_scene(
     (emi, emf, emc, emw), ecore, erho = _plan_tables(plans)
     emf = emf.copy()
     emf[:, 1] = plan_time_offset  # the plans' clock: tau = (t - offset) / T, waypoint times likewise
-    estart = np.maximum(plans._start + plan_time_offset, 0.0)
-    eend = np.minimum(plans._end + plan_time_offset, horizon)
+    estart = np.maximum(plans.movers.start + plan_time_offset, 0.0)
+    eend = np.minimum(plans.movers.end + plan_time_offset, horizon)
     st = _slot_tables(pred, static_pieces)
     active = np.zeros(st.sact.shape[0], dtype=bool)
     active[: n_actors * n_modes] = pred.participating(min_probability).reshape(-1)
@@ -318,7 +314,7 @@ def plan_groups(plans: EgoPlans, offset: float, group_size: int = 16) -> tuple[N
     plan's reference positions at its middle and its end, until a group holds at most ``group_size``
     plans. Any grouping is correct; close groups prune more.
     """
-    cached = getattr(plans, "_group_cache", None)
+    cached = plans.derived.groups
     if cached is not None and cached[0] == group_size:
         return cached[1], cached[2]
     n = plans.n_plans
@@ -326,21 +322,21 @@ def plan_groups(plans: EgoPlans, offset: float, group_size: int = 16) -> tuple[N
         return np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64)
     # features: reference positions half-way and at the end (vectorised: this runs on every check)
     feats = np.zeros((n, 4))
-    wp_rows = plans._kind == 1
+    mv = plans.movers
+    wp_rows = mv.kind == WAYPOINTS
     if wp_rows.any():
         rows = np.flatnonzero(wp_rows)
-        last = plans._wp_count[rows] - 1
-        feats[rows, 0:2] = plans._wp_poses[rows, last // 2, :2]
-        feats[rows, 2:4] = plans._wp_poses[rows, last, :2]
+        last = mv.wp_count[rows] - 1
+        feats[rows, 0:2] = mv.wp_poses[rows, last // 2, :2]
+        feats[rows, 2:4] = mv.wp_poses[rows, last, :2]
     if (~wp_rows).any():
         rows = np.flatnonzero(~wp_rows)
-        size = plans._mean.shape[-1]
-        powers = 0.5 ** np.arange(size)
-        feats[rows, 0:2] = plans._mean[rows, :2] @ powers
-        feats[rows, 2:4] = plans._mean[rows, :2].sum(axis=-1)
+        powers = 0.5 ** np.arange(mv.size)
+        feats[rows, 0:2] = mv.mean[rows, :2] @ powers
+        feats[rows, 2:4] = mv.mean[rows, :2].sum(axis=-1)
     order = np.empty(n, dtype=np.int64)
     bounds = np.empty(n + 1, dtype=np.int64)
     n_groups = median_split_groups(feats, group_size, order, bounds)
     result = bounds[: n_groups + 1].copy(), order
-    plans._group_cache = (group_size, *result)  # type: ignore[attr-defined]
+    plans.derived.groups = (group_size, *result)
     return result

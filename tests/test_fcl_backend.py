@@ -301,9 +301,9 @@ def confidence_distance(
     if pred.kind[a, m] == 0:
         b = pred.trajectory(a, m).scale([t])[0, :2]
     else:
-        k = int(pred._wp_count[a, m])
-        assert pred._wp_scales is not None
-        b = np.array([np.interp(t, pred._wp_times[a, m, :k], pred._wp_scales[a, m, :k, c]) for c in range(2)])
+        sc = pred.waypoint_scales(a, m)
+        assert sc is not None
+        b = np.array([np.interp(t, pred.trajectory(a, m).times, sc[:, c]) for c in range(2)])
     q = -math.log1p(-alpha) * b
     phi = float(pred.scale_frame[a])
     u, v = np.array([math.cos(phi), math.sin(phi)]), np.array([-math.sin(phi), math.cos(phi)])

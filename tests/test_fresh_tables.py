@@ -11,6 +11,7 @@ import math
 import re
 import time
 from collections.abc import Callable
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,7 @@ import polycheck.plans as plans_module
 from polycheck.checking import check
 from polycheck.kernels.motion import effective_degree, heading_rate_polynomials, pack_movers
 from polycheck.kernels.tables import median_split_groups
+from polycheck.movers import Movers
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.scene import _box_arrays, _shape_arrays, plan_groups
@@ -29,7 +31,6 @@ from polycheck.shapes import Box
 from polycheck.testing.tables import heading_rate_reference, median_split_reference
 
 SCENES = Path(__file__).resolve().parents[1] / "data" / "scenes"
-FIELDS = ("_kind", "_extent", "_ref_offset", "_mean", "_poly_horizon", "_wp_times", "_wp_poses", "_wp_count")
 
 
 def checked_plans(monkeypatch: pytest.MonkeyPatch, *args: object) -> EgoPlans:
@@ -40,8 +41,9 @@ def checked_plans(monkeypatch: pytest.MonkeyPatch, *args: object) -> EgoPlans:
 
 
 def assert_same_plans(a: EgoPlans, b: EgoPlans) -> None:
-    for name in (*FIELDS, "_start", "_end"):
-        x, y = getattr(a, name), getattr(b, name)
+    pairs = [(f.name, getattr(a.movers, f.name), getattr(b.movers, f.name)) for f in fields(Movers)]
+    pairs += [("extent", a.extent, b.extent), ("ref_offset", a.ref_offset, b.ref_offset)]
+    for name, x, y in pairs:
         assert x.dtype == y.dtype and x.shape == y.shape, name
         np.testing.assert_array_equal(x, y, err_msg=name)
         assert np.array_equal(np.signbit(x), np.signbit(y)), name  # the same bits, zeros' signs included
@@ -90,7 +92,7 @@ def test_unwrap_matches_numpy_on_every_boundary() -> None:
     poses = np.zeros((1, yaw.size, 3))
     poses[0, :, 2] = yaw
     plans = EgoPlans.from_waypoints(np.arange(yaw.size, dtype=float), poses, [4.0, 2.0])
-    np.testing.assert_array_equal(plans._wp_poses[0, :, 2], np.unwrap(yaw))
+    np.testing.assert_array_equal(plans.movers.wp_poses[0, :, 2], np.unwrap(yaw))
 
 
 @pytest.mark.parametrize(
@@ -201,7 +203,7 @@ def test_box_arrays_equal_the_shape_path(n_actors: int) -> None:
         mean, np.ones((n_actors, 1)), extent, 4.0, shapes=[Box(float(l), float(w)) for l, w in extent]
     )
     assert lazy._shapes is None and lazy.boxes_only and explicit.boxes_only
-    fast = _box_arrays(lazy._extent)
+    fast = _box_arrays(lazy.extent)
     slow = _shape_arrays(explicit, [], n_actors)
     for i, (x, y) in enumerate(zip(fast, slow, strict=True)):
         assert x.dtype == y.dtype and x.shape == y.shape, i

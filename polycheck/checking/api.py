@@ -168,12 +168,12 @@ def check(
         raise ArgumentError(f"backend = {backend!r}: expected 'numba' or 'fcl'", "backend")
     if backend == "fcl":
         return check_fcl(pred, plans, **validated)
-    non_native = getattr(pred, "_non_native", None)  # shapes are immutable: decided once per prediction set
+    non_native = pred.derived.non_native  # shapes are immutable: decided once per prediction set
     if non_native is None:
         non_native = (
             [] if pred.boxes_only else [a for a, shape in enumerate(pred.shapes) if not is_native(shape)]
         )
-        pred._non_native = non_native  # type: ignore[attr-defined]
+        pred.derived.non_native = non_native
     if non_native:
         return check_mixed(pred, plans, non_native, threads=threads, **validated)
     return check_native(pred, plans, threads=threads, started=started, **validated)

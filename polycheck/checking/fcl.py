@@ -720,18 +720,19 @@ def _egos(plans: EgoPlans, offset: float, horizon: float) -> list[_Ego]:
     import fcl
 
     out = []
+    mv = plans.movers
     for p in range(plans.n_plans):
-        if plans._kind[p] == WAYPOINTS:
-            k = int(plans._wp_count[p])
-            motion = _Motion(None, 1.0, 0.0, plans._wp_times[p, :k] + offset, plans._wp_poses[p, :k], horizon)
+        if mv.kind[p] == WAYPOINTS:
+            k = int(mv.wp_count[p])
+            motion = _Motion(None, 1.0, 0.0, mv.wp_times[p, :k] + offset, mv.wp_poses[p, :k], horizon)
         else:
-            motion = _Motion(plans._mean[p], float(plans._poly_horizon[p]), offset, None, None, horizon)
-        length, width = (float(v) for v in plans._extent[p])
-        off = float(plans._ref_offset[p])
+            motion = _Motion(mv.mean[p], float(mv.poly_horizon[p]), offset, None, None, horizon)
+        length, width = (float(v) for v in plans.extent[p])
+        off = float(plans.ref_offset[p])
         obj = fcl.CollisionObject(fcl.Box(length, width, EGO_HEIGHT), fcl.Transform())
         rho = math.hypot(abs(off) + length / 2, width / 2)
-        start = max(0.0, float(plans._start[p]) + offset)
-        end = min(horizon, float(plans._end[p]) + offset)
+        start = max(0.0, float(mv.start[p]) + offset)
+        end = min(horizon, float(mv.end[p]) + offset)
         out.append(_Ego(motion, obj, (length, width), off, rho, start, end))
     return out
 
@@ -754,15 +755,15 @@ def _slots(
             scales = None
             if pred.kind[a, m] == WAYPOINTS:
                 motion = _Motion(None, 1.0, 0.0, traj.times, traj.poses, horizon)
-                if kappa > 0.0 and pred._wp_scales is not None:
-                    k = int(pred._wp_count[a, m])
+                wp_scales = pred.waypoint_scales(a, m)
+                if kappa > 0.0 and wp_scales is not None:
                     scales = _Scales(
                         kappa,
                         float(pred.scale_frame[a]),
                         None,
                         1.0,
                         traj.times,
-                        pred._wp_scales[a, m, :k],
+                        wp_scales,
                         horizon,
                     )
             else:
@@ -1100,9 +1101,7 @@ def native_predictions(pred: Predictions) -> Predictions:
     """
     if all(is_native(shape) for shape in pred.shapes):
         return pred
-    out = pred.select(np.arange(pred.n_actors))
-    out._shapes = tuple(_inner_native(shape) for shape in pred.shapes)
-    return out
+    return pred.with_shapes([_inner_native(shape) for shape in pred.shapes])
 
 
 def _delegate_probability(

@@ -95,7 +95,7 @@ def check_native(
         n_threads,
         timing,
         owner,
-        pred._prob if probability else None,
+        pred.prob.copy() if probability else None,  # writable: numba types read-only arrays apart
         step,
         stop,
     )
@@ -192,13 +192,13 @@ def _run(
         # fork/join (~0.05-0.1 ms each on these machines) costs more than it saves
         parallel = n_threads > 1 and n_plans * n_all * n_modes >= PARALLEL_MIN_PAIRS
         if parallel:  # kept on the plans, as the grouping is: a planner re-checks the same plans
-            cached = getattr(plans, "_interleave_cache", None)
+            cached = plans.derived.interleave
             if cached is not None and cached[0] is groups and cached[1] == n_threads:
                 groups, order = cached[2], cached[3]
             else:
                 key = groups
                 groups, order = _interleave_groups(groups, order, n_threads)
-                plans._interleave_cache = (key, n_threads, groups, order)  # type: ignore[attr-defined]
+                plans.derived.interleave = (key, n_threads, groups, order)
         previous = numba.get_num_threads() if parallel else 0
         if parallel:  # the serial kernels never start numba's threading layer
             numba.set_num_threads(n_threads)

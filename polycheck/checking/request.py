@@ -14,6 +14,7 @@ import numpy as np
 from polycheck._typing import ArrayLike, NDArrayFloat
 from polycheck._validation import as_float_array, as_scalar
 from polycheck.errors import ArgumentError, ArgumentTypeError, located
+from polycheck.movers import POLY
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 
@@ -86,7 +87,7 @@ def require_scales(pred: Predictions, min_probability: float, confidence: bool, 
     Raises:
         ValueError: the first participating (actor, mode) without scales, named, for the option asked.
     """
-    missing = np.asarray(pred.participating(min_probability), dtype=bool) & ~pred._has_scale
+    missing = np.asarray(pred.participating(min_probability), dtype=bool) & ~pred.has_scale
     for flag, name in ((confidence, "confidence"), (probability, "probability")):
         if flag and missing.any():
             a, mode = (int(i) for i in np.argwhere(missing)[0])
@@ -185,7 +186,7 @@ def validate(
                     (i,),
                 )
     _check_heading_floor(pred, plans)
-    starts = plans._start + offset
+    starts = plans.movers.start + offset
     late = starts > pred.horizon + 1e-9
     if late.any():
         p = int(np.flatnonzero(late)[0])
@@ -226,19 +227,20 @@ def _check_heading_floor(pred: Predictions, plans: EgoPlans) -> None:
     """
     from polycheck.shapes import is_rotation_invariant
 
-    if not getattr(pred, "_heading_floor_ok", False):
+    if not pred.derived.heading_floor_ok:
         turning = (
             np.ones(pred.n_actors, dtype=bool)  # a box always turns
             if pred.boxes_only
             else np.array([not is_rotation_invariant(s) for s in pred.shapes], dtype=bool)
         )
-        rows = np.argwhere((pred._kind == 0) & (pred._prob > 0) & turning[:, None])
+        mv = pred.movers
+        rows = np.argwhere((mv.kind == POLY) & (pred.prob > 0) & turning[:, None])
         if rows.size:
             a, m = rows[:, 0], rows[:, 1]
-            T = pred._poly_horizon[a, m]
-            lo = np.maximum(pred._start[a, m], 0.0) / T
-            hi = np.minimum(pred._end[a, m], pred.horizon) / T
-            tau, norm = _floor_witness(pred._mean[a, m], lo, np.maximum(hi, lo))
+            T = mv.poly_horizon[a, m]
+            lo = np.maximum(mv.start[a, m], 0.0) / T
+            hi = np.minimum(mv.end[a, m], pred.horizon) / T
+            tau, norm = _floor_witness(mv.mean[a, m], lo, np.maximum(hi, lo))
             bad = np.flatnonzero(np.isfinite(tau))
             if bad.size:
                 i = int(bad[0])
@@ -249,25 +251,26 @@ def _check_heading_floor(pred: Predictions, plans: EgoPlans) -> None:
                     "pred",
                     (int(a[i]), int(m[i])),
                 )
-        pred._heading_floor_ok = True  # type: ignore[attr-defined]
-    if not getattr(plans, "_heading_floor_ok", False):
-        rows_p = np.flatnonzero(plans._kind == 0)
+        pred.derived.heading_floor_ok = True
+    if not plans.derived.heading_floor_ok:
+        pm = plans.movers
+        rows_p = np.flatnonzero(pm.kind == POLY)
         if rows_p.size:
             zeros, ones = np.zeros(rows_p.size), np.ones(rows_p.size)
-            tau, norm = _floor_witness(plans._mean[rows_p], zeros, ones)
+            tau, norm = _floor_witness(pm.mean[rows_p], zeros, ones)
             bad = np.flatnonzero(np.isfinite(tau))
             if bad.size:
                 i = int(bad[0])
                 p = int(rows_p[i])
                 raise ArgumentError(
                     f"plans: plan {p}: |(s, c)| = {float(norm[i]):.3g} at t = "
-                    f"{float(tau[i] * plans._poly_horizon[p]):.6g} s (plan clock), below the heading floor "
+                    f"{float(tau[i] * pm.poly_horizon[p]):.6g} s (plan clock), below the heading floor "
                     f"{HEADING_FLOOR:g} (the heading is undefined there)",
                     "plans",
                     (p,),
                     ("plans", p, "mean"),
                 )
-        plans._heading_floor_ok = True  # type: ignore[attr-defined]
+        plans.derived.heading_floor_ok = True
 
 
 __all__ = [

@@ -435,11 +435,11 @@ def confidence_rect(
     times = np.atleast_1d(np.asarray(t, dtype=np.float64))
     kappa = -math.log1p(-float(confidence))
     if pred.kind[actor, mode] == WAYPOINTS:
-        k = int(pred._wp_count[actor, mode])
-        if pred._wp_scales is None:
+        sc = pred.waypoint_scales(actor, mode)
+        if sc is None:
             raise ValueError(f"slot ({actor}, {mode}) has no scales")
-        wt = pred._wp_times[actor, mode, :k]
-        b = np.stack([np.interp(times, wt, pred._wp_scales[actor, mode, :k, c]) for c in range(2)], axis=-1)
+        wt = pred.trajectory(actor, mode).times
+        b = np.stack([np.interp(times, wt, sc[:, c]) for c in range(2)], axis=-1)
     else:
         traj = pred.trajectory(actor, mode)
         if traj.log_scale is None:
@@ -937,11 +937,11 @@ def relative_speed(
 def slot_scales(pred: Predictions, actor: int, mode: int, t: float) -> NDArrayFloat:
     """``(2,)`` Laplace scales (m) of the slot's c_x, c_y along its scale frame at ``t`` (s)."""
     if pred.kind[actor, mode] == WAYPOINTS:
-        k = int(pred._wp_count[actor, mode])
-        if pred._wp_scales is None:
+        sc = pred.waypoint_scales(actor, mode)
+        if sc is None:
             raise ValueError(f"slot ({actor}, {mode}) has no scales")
-        times = pred._wp_times[actor, mode, :k]
-        return np.array([np.interp(t, times, pred._wp_scales[actor, mode, :k, c]) for c in range(2)])
+        times = pred.trajectory(actor, mode).times
+        return np.array([np.interp(t, times, sc[:, c]) for c in range(2)])
     traj = pred.trajectory(actor, mode)
     if traj.log_scale is None:
         raise ValueError(f"slot ({actor}, {mode}) has no scales")
