@@ -62,16 +62,20 @@ class Movers:
         """Polynomial rows ``mean (*B, 4, D)`` with horizons ``horizon`` (``B``, or broadcast to it), valid
         on ``[0, end]`` (default ``[0, horizon]``); ``n_points`` zero waypoints each (for stacking)."""
         batch = mean.shape[:-2]
-        T = np.array(np.broadcast_to(horizon, batch), dtype=np.float64)
+        T = np.empty(batch)
+        T[...] = horizon
+        stop = T.copy()
+        if end is not None:
+            stop[...] = end
         return cls(
-            kind=np.full(batch, POLY, dtype=np.int64),
-            mean=mean,
-            poly_horizon=T,
-            wp_times=np.zeros((*batch, n_points)),
-            wp_poses=np.zeros((*batch, n_points, 3)),
-            wp_count=np.zeros(batch, dtype=np.int64),
-            start=np.zeros(batch),
-            end=T.copy() if end is None else np.array(np.broadcast_to(end, batch), dtype=np.float64),
+            np.full(batch, POLY, dtype=np.int64),
+            mean,
+            T,
+            np.zeros((*batch, n_points)),
+            np.zeros((*batch, n_points, 3)),
+            np.zeros(batch, dtype=np.int64),
+            np.zeros(batch),
+            stop,
         )
 
     @classmethod
@@ -84,16 +88,18 @@ class Movers:
         batch = count.shape
         mean = np.zeros((*batch, 4, 1))
         mean[..., 3, 0] = 1.0
-        last = np.take_along_axis(times, (count - 1)[..., None], axis=-1)[..., 0]
+        if end is None:  # the last waypoint in use (fancy indexing: take_along_axis costs ~10 us more)
+            rows = times.reshape(-1, times.shape[-1])
+            end = rows[np.arange(rows.shape[0]), count.reshape(-1) - 1].reshape(batch)
         return cls(
-            kind=np.full(batch, WAYPOINTS, dtype=np.int64),
-            mean=mean,
-            poly_horizon=np.ones(batch),
-            wp_times=times,
-            wp_poses=poses,
-            wp_count=count,
-            start=times[..., 0].copy(),
-            end=last.copy() if end is None else end,
+            np.full(batch, WAYPOINTS, dtype=np.int64),
+            mean,
+            np.ones(batch),
+            times,
+            poses,
+            count,
+            times[..., 0].copy(),
+            end,
         )
 
     @property
@@ -112,16 +118,16 @@ class Movers:
 
     def flat(self) -> Movers:
         """The same rows with the batch flattened to ``(N,)`` (views where numpy can)."""
-        n = int(np.prod(self.kind.shape))
+        n, k, d = self.kind.size, self.wp_times.shape[-1], self.mean.shape[-1]
         return Movers(
-            kind=self.kind.reshape(n),
-            mean=self.mean.reshape(n, 4, self.size),
-            poly_horizon=self.poly_horizon.reshape(n),
-            wp_times=self.wp_times.reshape(n, self.n_points),
-            wp_poses=self.wp_poses.reshape(n, self.n_points, 3),
-            wp_count=self.wp_count.reshape(n),
-            start=self.start.reshape(n),
-            end=self.end.reshape(n),
+            self.kind.reshape(n),
+            self.mean.reshape(n, 4, d),
+            self.poly_horizon.reshape(n),
+            self.wp_times.reshape(n, k),
+            self.wp_poses.reshape(n, k, 3),
+            self.wp_count.reshape(n),
+            self.start.reshape(n),
+            self.end.reshape(n),
         )
 
     def padded(self, batch: tuple[int, ...], size: int, n_points: int) -> Movers:

@@ -242,8 +242,9 @@ def _slot_tables(pred: Predictions, static_pieces: list[tuple[NDArrayFloat, floa
     hasconf[:n_dyn] = pred.has_scale.reshape(-1)
     aframe = np.zeros((max(n_all, 1), 2))
     aframe[:, 0] = 1.0
-    aframe[:n_actors, 0] = np.cos(pred.scale_frame)
-    aframe[:n_actors, 1] = np.sin(pred.scale_frame)
+    frame = pred.scale_frame
+    aframe[:n_actors, 0] = np.cos(frame)
+    aframe[:n_actors, 1] = np.sin(frame)
     poly = mv.poly_horizon[mv.kind == 0]
     values, vcounts = (
         np.unique(poly, return_counts=True) if poly.size else (np.array([horizon]), np.array([1]))
