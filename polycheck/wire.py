@@ -17,7 +17,7 @@ import numpy as np
 
 from polycheck.checking import CheckResult
 from polycheck.plans import EgoPlans
-from polycheck.predictions import WAYPOINTS, Predictions
+from polycheck.predictions import POLY, WAYPOINTS, Predictions
 from polycheck.shapes import Box, Circle, Compound, Polygon, Shape
 
 
@@ -104,12 +104,7 @@ def plans_body(
     names = [str(i) for i in range(n)] if ids is None else [str(i) for i in ids]
     if len(names) != n:
         raise ValueError(f"ids: expected {n} plan ids, got {len(names)}")
-    ext, off = np.asarray(plans.extent), np.asarray(plans.ref_offset)
-    if n and (not np.all(ext == ext[0]) or not np.all(off == off[0])):
-        raise ValueError(
-            "plans: the wire format has one ego box; these plans have different extents or ref_offsets"
-        )
-    ego = {"length": float(ext[0, 0]), "width": float(ext[0, 1]), "ref_offset": float(off[0])} if n else {}
+    ego = _ego_body(plans)
     bodies = []
     for p in range(n):
         if plans.kind[p] == WAYPOINTS:
@@ -121,6 +116,18 @@ def plans_body(
             mean, horizon = plans.polynomial(p)
             bodies.append({"id": names[p], "mean": np.asarray(mean).tolist(), "horizon": horizon})
     return ego, bodies
+
+
+def _ego_body(plans: EgoPlans) -> dict[str, Any]:
+    """The ``ego`` object: the one box of every plan (a ValueError when they differ)."""
+    ext, off = np.asarray(plans.extent), np.asarray(plans.ref_offset)
+    if not plans.n_plans:
+        return {}
+    if not np.all(ext == ext[0]) or not np.all(off == off[0]):
+        raise ValueError(
+            "plans: the wire format has one ego box; these plans have different extents or ref_offsets"
+        )
+    return {"length": float(ext[0, 0]), "width": float(ext[0, 1]), "ref_offset": float(off[0])}
 
 
 def check_request(
@@ -140,6 +147,19 @@ def check_request(
     ``probability``, ``clearance``, ``clearance_cap``, ``detail``, ``fit_degree``); ``times`` may be an array.
     """
     ego, bodies = plans_body(plans, plan_ids)
+    return {
+        "prediction_time": float(prediction_time),
+        "plan_start_time": float(prediction_time + plan_time_offset),
+        "horizon": float(pred.horizon),
+        "actors": actors_body(pred, actor_types),
+        "ego": ego,
+        "plans": bodies,
+        "options": _options_body(options),
+    }
+
+
+def _options_body(options: Mapping[str, Any]) -> dict[str, Any]:
+    """The service's ``options`` object of ``check``'s keyword arguments (None left out)."""
     opts: dict[str, Any] = {}
     for key, value in options.items():
         if value is None:
@@ -149,15 +169,119 @@ def check_request(
         elif isinstance(value, (np.floating, np.integer)):
             value = value.item()
         opts[key] = value
-    return {
+    return opts
+
+
+#: Content-Type of the array-native body (:func:`arrays_check_request`).
+ARRAYS_MEDIA_TYPE = "application/vnd.polycheck.arrays+msgpack"
+
+
+def nd_block(array: Any) -> dict[str, Any]:
+    """A numeric block of the array-native body: ``{"dtype": "<f8", "shape": [...], "data": bytes}``
+    (little-endian float64, C order)."""
+    arr = np.ascontiguousarray(np.asarray(array, dtype="<f8"))
+    return {"dtype": "<f8", "shape": list(arr.shape), "data": arr.tobytes()}
+
+
+def _actor_arrays(pred: Predictions, types: Mapping[str, str] | Sequence[str] | None) -> dict[str, Any]:
+    mv = pred.movers
+    n_actors = pred.n_actors
+    body: dict[str, Any] = {
+        "ids": list(pred.ids),
+        "extent": nd_block(pred.extent),
+        "prob": nd_block(pred.prob),
+    }
+    if types is not None:
+        body["types"] = [
+            types.get(aid, "other") if isinstance(types, Mapping) else types[a]
+            for a, aid in enumerate(pred.ids)
+        ]
+    if not pred.boxes_only:
+        body["shapes"] = [shape_body(shape) for shape in pred.shapes]
+    if np.any(pred.scale_frame != 0.0):
+        body["scale_frame"] = nd_block(pred.scale_frame)
+    takes_part = np.asarray(pred.prob) > 0
+    has = np.asarray(pred.has_scale)
+    if has[takes_part].any() and not has[takes_part].all():
+        raise ValueError("pred: some modes have scales and some do not (send the JSON body)")
+    if (mv.kind == POLY).all():
+        if not np.allclose(mv.poly_horizon, pred.horizon, rtol=0, atol=1e-9):
+            raise ValueError("pred: modes with their own horizons (the wire format has one)")
+        body["mean"] = nd_block(mv.mean)
+        if pred.log_scale is not None and has[takes_part].any():
+            body["log_scale"] = nd_block(pred.log_scale)
+        return body
+    if not (mv.kind == WAYPOINTS).all():
+        raise ValueError("pred: polynomial and waypoint modes together (send the JSON body)")
+    k = mv.n_points
+    if n_actors and (not (mv.wp_count == k).all() or not (mv.wp_times == mv.wp_times[0, 0]).all()):
+        raise ValueError("pred: waypoint modes on different times (send the JSON body)")
+    body["times"] = nd_block(mv.wp_times[0, 0] if n_actors else np.zeros(0))
+    body["poses"] = nd_block(mv.wp_poses)
+    scales = pred.waypoint_scale_table
+    if scales is not None and has[takes_part].any():
+        body["scales"] = nd_block(scales)
+    return body
+
+
+def _plan_arrays(plans: EgoPlans, ids: Sequence[str] | None) -> dict[str, Any]:
+    mv = plans.movers
+    body: dict[str, Any] = {} if ids is None else {"ids": [str(i) for i in ids]}
+    if (mv.kind == POLY).all():
+        body["mean"] = nd_block(mv.mean)
+        body["horizon"] = nd_block(mv.poly_horizon)
+        return body
+    if not (mv.kind == WAYPOINTS).all():
+        raise ValueError("plans: polynomial and waypoint plans together (send the JSON body)")
+    k = mv.n_points
+    full = bool((mv.wp_count == k).all())
+    if full and (mv.wp_times == mv.wp_times[:1]).all():
+        body["times"] = nd_block(mv.wp_times[0])
+        body["poses"] = nd_block(mv.wp_poses)
+        return body
+    after = np.arange(k)[None, :] >= mv.wp_count[:, None]  # padding: NaN waypoints mark each plan's end
+    times = np.where(after, np.nan, mv.wp_times)
+    poses = np.where(after[:, :, None], np.nan, mv.wp_poses)
+    body["times"], body["poses"] = nd_block(times), nd_block(poses)
+    ends = np.asarray(plans.end_time)
+    if not np.array_equal(ends, mv.wp_times[np.arange(plans.n_plans), mv.wp_count - 1]):
+        body["end_time"] = nd_block(ends)
+    return body
+
+
+def arrays_check_request(
+    pred: Predictions,
+    plans: EgoPlans,
+    *,
+    prediction_time: float = 0.0,
+    plan_time_offset: float = 0.0,
+    actor_types: Mapping[str, str] | Sequence[str] | None = None,
+    plan_ids: Sequence[str] | None = None,
+    **options: Any,
+) -> dict[str, Any]:
+    """:func:`check_request` as the array-native body (Content-Type :data:`ARRAYS_MEDIA_TYPE`, pack it
+    with ``msgpack.packb(body, use_bin_type=True)``): every numeric block one :func:`nd_block`.
+
+    Takes predictions whose modes are all polynomial (one horizon) or all waypoints on shared times (as
+    :meth:`Predictions.from_waypoints` makes), and plans all of one kind (waypoint plans may end early).
+
+    Raises:
+        ValueError: what the array-native body cannot say (mixed kinds, per-mode horizons or times, some
+            modes with scales and some without, plans with different ego boxes): send the JSON body.
+    """
+    if plan_ids is not None and len(plan_ids) != plans.n_plans:
+        raise ValueError(f"plan_ids: expected {plans.n_plans} plan ids, got {len(plan_ids)}")
+    body: dict[str, Any] = {
         "prediction_time": float(prediction_time),
         "plan_start_time": float(prediction_time + plan_time_offset),
         "horizon": float(pred.horizon),
-        "actors": actors_body(pred, actor_types),
-        "ego": ego,
-        "plans": bodies,
-        "options": opts,
+        "ego": _ego_body(plans),
+        "plans": _plan_arrays(plans, plan_ids),
+        "options": _options_body(options),
     }
+    if pred.n_actors:
+        body["actors"] = _actor_arrays(pred, actor_types)
+    return body
 
 
 def _nan(value: Any) -> float:

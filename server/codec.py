@@ -23,6 +23,8 @@ from .duplicates import DuplicateKey, check_pairs, duplicate_json_key
 
 JSON: Final = "application/json"
 MSGPACK: Final = "application/msgpack"
+#: The array-native ``/v1/check`` body (:mod:`polycheck_server.arrays`): msgpack with binary numeric blocks.
+ARRAYS: Final = "application/vnd.polycheck.arrays+msgpack"
 #: Request Content-Types read as msgpack.
 MSGPACK_TYPES: Final = frozenset({MSGPACK, "application/x-msgpack", "application/vnd.msgpack"})
 
@@ -43,7 +45,8 @@ def _parse_media(value: str) -> tuple[str, dict[str, str]]:
 
 
 def request_media_type(content_type: str | None) -> str:
-    """``JSON`` or ``MSGPACK`` for a request's Content-Type; anything else raises a 415 ApiError."""
+    """``JSON``, ``MSGPACK`` or ``ARRAYS`` for a request's Content-Type; anything else raises a 415
+    ApiError (a route that does not take ``ARRAYS`` refuses it itself)."""
     if not content_type:
         raise _error(
             415,
@@ -64,10 +67,13 @@ def request_media_type(content_type: str | None) -> str:
         return JSON
     if media in MSGPACK_TYPES:
         return MSGPACK
+    if media == ARRAYS:
+        return ARRAYS
     raise _error(
         415,
         "unsupported_media_type",
-        f"Content-Type {media!r} is not supported: send application/json or application/msgpack",
+        f"Content-Type {media!r} is not supported: send application/json, application/msgpack or "
+        f"(POST /v1/check) {ARRAYS}",
         ("header", "content-type"),
     )
 

@@ -247,16 +247,7 @@ def predictions(
             )
         actors.append(Actor(actor.id, shape, lib_modes, actor.scale_frame))
     try:
-        pred = Predictions.from_actors(actors, horizon=request.horizon)
-        if pred.horizon < request.horizon:
-            carrier = Predictions(
-                np.array([[[[0.0], [0.0], [0.0], [1.0]]]]),
-                np.zeros((1, 1)),
-                np.ones((1, 2)),
-                request.horizon,
-                ids=[HORIZON_CARRIER_ID],
-            )
-            pred = Predictions.concat(pred, carrier) if pred.n_actors else carrier
+        pred = carry_horizon(Predictions.from_actors(actors, horizon=request.horizon), request.horizon)
     except (ArgumentError, ArgumentTypeError) as exc:
         # from_actors locates its errors in the request's own terms (actors[a].modes[m].<field>)
         loc = exc.path if exc.field == "actors" else ("actors",)
@@ -264,6 +255,21 @@ def predictions(
     except (ValueError, TypeError) as exc:
         raise InputError(("actors",), str(exc)) from exc
     return pred
+
+
+def carry_horizon(pred: Predictions, horizon: float) -> Predictions:
+    """``pred`` checked over at least ``horizon`` s: when its own horizon is shorter (waypoint modes only),
+    one extra actor of probability 0 (never takes part; dropped from the response) carries it."""
+    if pred.horizon >= horizon:
+        return pred
+    carrier = Predictions(
+        np.array([[[[0.0], [0.0], [0.0], [1.0]]]]),
+        np.zeros((1, 1)),
+        np.ones((1, 2)),
+        horizon,
+        ids=[HORIZON_CARRIER_ID],
+    )
+    return Predictions.concat(pred, carrier) if pred.n_actors else carrier
 
 
 # -- plans -------------------------------------------------------------------------------------------------
@@ -329,7 +335,7 @@ def plans(request: schema.CheckRequest) -> EgoPlans:
     return batches[0] if len(batches) == 1 else EgoPlans.concat(*batches)
 
 
-def static_obstacles(request: schema.CheckRequest) -> StaticObstacles | None:
+def static_obstacles(request: schema.CheckRequest | schema.ArraysCheckRequest) -> StaticObstacles | None:
     """Decompose the static polygons (world frame) into convex pieces, or return None."""
     if not request.static_obstacles:
         return None
@@ -350,7 +356,8 @@ def static_obstacles(request: schema.CheckRequest) -> StaticObstacles | None:
         raise InputError(("static_obstacles",), str(exc)) from exc
 
 
-def _unique_ids(items: Sequence[Any], name: str) -> None:
+def unique_ids(items: Sequence[Any], name: str) -> None:
+    """Raise an :class:`InputError` at the first item whose ``id`` repeats an earlier one."""
     seen: dict[str, int] = {}
     for i, item in enumerate(items):
         if item.id in seen:
@@ -361,13 +368,34 @@ def _unique_ids(items: Sequence[Any], name: str) -> None:
 def check_inputs(request: schema.CheckRequest, deadline: Deadline | None = None) -> CheckInputs:
     """Everything :func:`polycheck.check` needs for ``request`` (raises :class:`InputError`; ``deadline``
     is checked between fitted modes)."""
-    _unique_ids(request.actors, "actors")
-    _unique_ids(request.plans, "plans")
-    _unique_ids(request.static_obstacles, "static_obstacles")
+    unique_ids(request.actors, "actors")
+    unique_ids(request.plans, "plans")
+    unique_ids(request.static_obstacles, "static_obstacles")
     warnings: list[str] = []
     pred = predictions(request, warnings, deadline)
     ego = plans(request)
-    offset = request.plan_time_offset
+    return finish_inputs(
+        pred,
+        ego,
+        request.plan_time_offset,
+        request.options,
+        static_obstacles(request),
+        len(request.actors),
+        warnings,
+    )
+
+
+def finish_inputs(
+    pred: Predictions,
+    ego: EgoPlans,
+    offset: float,
+    opts: schema.CheckOptions,
+    static: StaticObstacles | None,
+    n_actors: int,
+    warnings: list[str],
+) -> CheckInputs:
+    """The checks every body format shares once its predictions and plans are built (plans inside the
+    horizon, ``options.times`` inside it), and the keyword arguments of ``polycheck.check``."""
     starts = np.asarray(ego.start_time) + offset
     late = np.flatnonzero(starts > pred.horizon + 1e-9)
     if late.size:
@@ -387,7 +415,6 @@ def check_inputs(request: schema.CheckRequest, deadline: Deadline | None = None)
             f"plan {p} ends {float(ends[p])!r} s after prediction_time, before it: no instant of the plan "
             "lies in the predictions' horizon",
         )
-    opts = request.options
     if opts.times is not None and not any(0.0 <= t <= pred.horizon + 1e-9 for t in opts.times):
         raise InputError(
             ("options", "times"),
@@ -404,7 +431,7 @@ def check_inputs(request: schema.CheckRequest, deadline: Deadline | None = None)
         "clearance_cap": opts.clearance_cap,
         "detail": opts.detail,
     }
-    return CheckInputs(pred, ego, static_obstacles(request), options, len(request.actors), warnings)
+    return CheckInputs(pred, ego, static, options, n_actors, warnings)
 
 
 # -- results -----------------------------------------------------------------------------------------------
@@ -412,18 +439,43 @@ def _finite(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
+@dataclass(frozen=True)
+class ResponseKeys:
+    """What maps a result back to a request's terms, whatever its body format: the plan and static ids,
+    the modes each actor gave (hits on padding modes are never reported) and ``options.detail``."""
+
+    plan_ids: Sequence[str]
+    static_ids: Sequence[str]
+    modes_per_actor: Sequence[int]
+    detail: bool
+    arrays: bool = False  # the array-native body: an actor's fields are blocks indexed [a, m, ...]
+
+    def mode_loc(self, actor: int, mode: int) -> Loc:
+        """Where actor ``actor``'s mode ``mode`` (the library's indices: the request's order) is given."""
+        return ("actors", "mean", actor, mode) if self.arrays else ("actors", actor, "modes", mode, "mean")
+
+    @classmethod
+    def of(cls, request: schema.CheckRequest) -> ResponseKeys:
+        """The keys of a JSON / msgpack request."""
+        return cls(
+            [plan.id for plan in request.plans],
+            [o.id for o in request.static_obstacles],
+            [len(actor.modes) for actor in request.actors],
+            request.options.detail,
+        )
+
+
 def check_response(
-    request: schema.CheckRequest, inputs: CheckInputs, result: CheckResult, timing_ms: dict[str, float]
+    keys: ResponseKeys, inputs: CheckInputs, result: CheckResult, timing_ms: dict[str, float]
 ) -> schema.CheckResponse:
     """Map ``result`` to the response (times are already relative to ``prediction_time``: t = 0)."""
     actor_ids = result.actor_ids
-    static_ids = [o.id for o in request.static_obstacles]
+    static_ids = keys.static_ids
     n_actors = inputs.n_actors
     hits: dict[int, list[schema.Hit]] = {}
-    if request.options.detail:
+    if keys.detail:
         n_modes = np.zeros(max(1, n_actors), dtype=np.int64)
-        for index, item in enumerate(request.actors):
-            n_modes[index] = len(item.modes)
+        n_modes[:n_actors] = keys.modes_per_actor
         pm = result.pair_mode_first_time
         prob = result.pair_mode_probability
         if pm is not None and n_actors:
@@ -450,13 +502,13 @@ def check_response(
                 )
             )
     results = []
-    for p, plan in enumerate(request.plans):
+    for p, plan_id in enumerate(keys.plan_ids):
         actor = int(result.actor[p])
         mode = int(result.mode[p])
         static = int(result.static[p])
         results.append(
             schema.PlanResult.model_construct(
-                plan_id=plan.id,
+                plan_id=plan_id,
                 collides=bool(result.collides[p]),
                 first_time=_finite(result.first_time[p]),
                 actor_id=actor_ids[actor] if 0 <= actor < n_actors else None,
@@ -464,7 +516,7 @@ def check_response(
                 static_id=static_ids[static] if static >= 0 else None,
                 probability=_finite(result.probability[p]),
                 clearance=_finite(result.clearance[p]),
-                hits=hits.get(p, []) if request.options.detail else None,
+                hits=hits.get(p, []) if keys.detail else None,
             )
         )
     warnings = list(inputs.warnings)
@@ -489,7 +541,7 @@ def fit_response(
     coefficient or a log-scale beyond the schema's limits) is a 422 at its mode: the response is always a
     valid ``/v1/check`` input.
     """
-    _unique_ids(request.actors, "actors")
+    unique_ids(request.actors, "actors")
     horizon = request.horizon
     if horizon is None:
         horizon = max(mode.end_time for actor in request.actors for mode in actor.modes)

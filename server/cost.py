@@ -73,7 +73,7 @@ def over_budget(terms: Iterable[Term]) -> None:
 
 
 # -- exact, on a validated request --------------------------------------------------------------------------
-def _shape_vertices(shape: Any) -> tuple[int, bool]:
+def shape_vertices(shape: Any) -> tuple[int, bool]:
     """``(vertices, native)`` of a validated shape (boxes 4, circles 1)."""
     parts = shape.parts if isinstance(shape, schema.CompoundShape) else [shape]
     total, native = 0, True
@@ -93,7 +93,7 @@ def _steps(horizon: float, n_times: int) -> int:
     return max(1, math.ceil(horizon / WORK_STEP_S - 1e-9), n_times)
 
 
-def _terms(
+def terms(  # noqa: D103  (the module docstring defines the terms)
     settings: Settings,
     n_plans: int,
     n_modes: int,
@@ -148,7 +148,7 @@ def check_terms(request: schema.CheckRequest, settings: Settings) -> list[Term]:
     n_modes, heavy, fit_waypoints, ends = 0, 0, 0, [request.horizon]
     for actor in request.actors:
         n_modes += len(actor.modes)
-        vertices, native = _shape_vertices(actor.shape)
+        vertices, native = shape_vertices(actor.shape)
         if not native:
             heavy += len(actor.modes) * vertices
         for mode in actor.modes:
@@ -157,7 +157,7 @@ def check_terms(request: schema.CheckRequest, settings: Settings) -> list[Term]:
                 if request.options.fit_degree is not None:
                     fit_waypoints += len(mode.poses)
     times = request.options.times
-    return _terms(
+    return terms(
         settings,
         len(request.plans),
         n_modes,
@@ -211,7 +211,7 @@ def raw_check_terms(body: Any, settings: Settings) -> list[Term]:
         if fitting:
             fit_waypoints += sum(len(_list(_dict(m).get("poses"))) for m in modes if "mean" not in _dict(m))
     horizon = max(0.0, min(_number(body.get("horizon")), schema.MAX_HORIZON_S))
-    return _terms(
+    return terms(
         settings,
         len(_list(body.get("plans"))),
         n_modes,

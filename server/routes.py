@@ -44,18 +44,18 @@ def _ref(name: str) -> dict[str, str]:
 REQUEST_MODELS: list[type[Any]] = []
 
 
-def raw_body_openapi(model: type[Any]) -> dict[str, Any]:
-    """``openapi_extra`` of a raw-body route that takes ``model`` as JSON or msgpack (``model`` is added to
-    the document's components)."""
-    if model not in REQUEST_MODELS:
-        REQUEST_MODELS.append(model)
-    schema_ref = _ref(model.__name__)
-    return {
-        "requestBody": {
-            "required": True,
-            "content": {codec.JSON: {"schema": schema_ref}, codec.MSGPACK: {"schema": schema_ref}},
-        }
-    }
+def raw_body_openapi(model: type[Any], arrays: type[Any] | None = None) -> dict[str, Any]:
+    """``openapi_extra`` of a raw-body route that takes ``model`` as JSON or msgpack, and ``arrays`` (the
+    array-native body, :mod:`polycheck_server.arrays`) when given; the models are added to the document's
+    components."""
+    content: dict[str, Any] = {}
+    for media, body in ((codec.JSON, model), (codec.MSGPACK, model), (codec.ARRAYS, arrays)):
+        if body is None:
+            continue
+        if body not in REQUEST_MODELS:
+            REQUEST_MODELS.append(body)
+        content[media] = {"schema": _ref(body.__name__)}
+    return {"requestBody": {"required": True, "content": content}}
 
 
 def responses_openapi(model: type[Any]) -> dict[int | str, dict[str, Any]]:
@@ -203,13 +203,15 @@ async def _run(request: Request, job: Callable[..., service.Outcome], route: str
 @router.post(
     "/v1/check",
     response_model=schema.CheckResponse,
-    openapi_extra=raw_body_openapi(schema.CheckRequest),
+    openapi_extra=raw_body_openapi(schema.CheckRequest, schema.ArraysCheckRequest),
     responses=responses_openapi(schema.CheckResponse),
     summary="Check candidate plans against predictions",
     tags=["check"],
 )
 async def post_check(request: Request) -> Response:
-    """Per-plan verdicts for predictions and candidate plans (JSON or msgpack, see the schemas).
+    """Per-plan verdicts for predictions and candidate plans (JSON or msgpack, see the schemas; or the
+    array-native ``application/vnd.polycheck.arrays+msgpack`` body, whose numeric blocks are
+    ``{"dtype": "<f8", "shape": [...], "data": <bin>}`` maps of little-endian float64).
 
     Times in the response are seconds after ``prediction_time``. Results equal ``polycheck.check`` run
     in-process on the same data, field by field.

@@ -409,6 +409,112 @@ class CheckRequest(Strict):
         return start - self.prediction_time
 
 
+#: Content-Type of the array-native ``/v1/check`` body (:class:`ArraysCheckRequest`).
+ARRAYS_MEDIA_TYPE: Final = "application/vnd.polycheck.arrays+msgpack"
+
+
+class NDArray(Strict):
+    """A numeric block of the array-native body: ``shape`` and the values as one buffer of
+    little-endian float64 (``dtype "<f8"``) in C order, ``8 × prod(shape)`` bytes (msgpack ``bin``).
+
+    Decoded with ``np.frombuffer``: no Python object per number. The values obey the same bounds as the
+    JSON fields they stand for (finite; NaN only where a field says so).
+    """
+
+    dtype: Literal["<f8"]
+    shape: Annotated[
+        list[Annotated[StrictInt, Field(ge=0, le=10_000_000)]], Field(min_length=0, max_length=4)
+    ]
+    data: bytes = Field(strict=True)
+
+
+class ArrayActors(Strict):
+    """A actors × M modes as arrays: polynomial modes (``mean``) or waypoint modes (``times`` + ``poses``).
+
+    - ``ids`` (A), optional ``types`` (A) and ``shapes`` (A entries, each a shape object or null = the box
+      of ``extent``); ``extent`` ``(A, 2)`` [length, width] m; ``scale_frame`` ``(A,)`` rad.
+    - ``prob`` ``(A, M)``: mode probabilities, 0 = padding (an actor with fewer modes pads with 0).
+    - Polynomial: ``mean`` ``(A, M, 4, D)`` over tau = t / ``horizon``, ``log_scale`` ``(A, M, C, K)``
+      (C = 2 or 4) optional.
+    - Waypoints: ``times`` ``(K,)`` s after ``prediction_time`` (shared), ``poses`` ``(A, M, K, 3)``
+      [x, y, yaw], ``scales`` ``(A, M, K, 2)`` optional.
+    """
+
+    ids: Annotated[list[Identifier], Field(max_length=5000)]
+    types: Annotated[list[ActorType], Field(max_length=5000)] | None = None
+    shapes: Annotated[list[Shape | None], Field(max_length=5000)] | None = None
+    extent: NDArray
+    scale_frame: NDArray | None = None
+    prob: NDArray
+    mean: NDArray | None = None
+    log_scale: NDArray | None = None
+    times: NDArray | None = None
+    poses: NDArray | None = None
+    scales: NDArray | None = None
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> ArrayActors:
+        if (self.mean is None) == (self.poses is None):
+            raise ValueError("give either mean (polynomial modes) or times and poses (waypoint modes)")
+        if self.poses is not None and self.times is None:
+            raise ValueError("poses: waypoint modes need times")
+        if self.mean is not None and (self.times is not None or self.scales is not None):
+            raise ValueError("times / scales belong to waypoint modes, not with mean")
+        if self.poses is not None and self.log_scale is not None:
+            raise ValueError("log_scale belongs to polynomial modes; waypoint modes take scales")
+        return self
+
+
+class ArrayPlans(Strict):
+    """P plans as arrays: waypoints (``times`` + ``poses``) or polynomials (``mean`` + ``horizon``).
+
+    - Waypoints: ``times`` ``(K,)`` or ``(P, K)`` s after ``plan_start_time``; ``poses`` ``(P, K, 3)``;
+      a plan shorter than K ends with all-NaN waypoints (or at ``end_time`` ``(P,)``, optional).
+    - Polynomial: ``mean`` ``(P, 4, D)``; ``horizon`` ``(P,)`` or ``()`` s.
+    - ``ids`` (P), default "0", "1", ...
+    """
+
+    ids: Annotated[list[Identifier], Field(max_length=100_000)] | None = None
+    times: NDArray | None = None
+    poses: NDArray | None = None
+    end_time: NDArray | None = None
+    mean: NDArray | None = None
+    horizon: NDArray | None = None
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> ArrayPlans:
+        if (self.mean is None) == (self.poses is None):
+            raise ValueError("give either poses and times (waypoint plans) or mean and horizon (polynomial)")
+        if self.poses is not None and self.times is None:
+            raise ValueError("poses: waypoint plans need times")
+        if self.mean is not None and self.horizon is None:
+            raise ValueError("mean: polynomial plans need horizon")
+        if self.mean is not None and (self.times is not None or self.end_time is not None):
+            raise ValueError("times / end_time belong to waypoint plans, not with mean")
+        return self
+
+
+class ArraysCheckRequest(Strict):
+    """``POST /v1/check`` with Content-Type ``application/vnd.polycheck.arrays+msgpack``: the same request
+    as :class:`CheckRequest`, every numeric block an :class:`NDArray` (see :mod:`polycheck_server.arrays`).
+    ``options.fit_degree`` is not taken here (fit with ``/v1/fit`` first)."""
+
+    prediction_time: Timestamp
+    plan_start_time: Timestamp | None = Field(None, description="defaults to prediction_time")
+    horizon: Horizon
+    actors: ArrayActors | None = None
+    ego: Ego
+    plans: ArrayPlans
+    static_obstacles: Annotated[list[StaticObstacle], Field(max_length=10_000)] = []
+    options: CheckOptions = CheckOptions()
+
+    @property
+    def plan_time_offset(self) -> float:
+        """Seconds: plan clock minus prediction clock (``plan_start_time - prediction_time``)."""
+        start = self.prediction_time if self.plan_start_time is None else self.plan_start_time
+        return start - self.prediction_time
+
+
 class FitActor(Strict):
     """An actor whose waypoint modes are to be fitted; the shape sizes the corner error."""
 

@@ -20,7 +20,7 @@ import numpy as np
 from polycheck.deadline import Deadline
 from polycheck.errors import DeadlineExceeded, Stopped
 
-from . import codec, convert, cost, schema
+from . import arrays, codec, convert, cost, schema
 from .api_error import ApiError
 from .settings import Settings
 
@@ -42,22 +42,19 @@ def _input_error(exc: convert.InputError) -> Exception:
     return RequestValidationError([{"loc": ("body", *exc.loc), "msg": exc.msg, "type": exc.kind}])
 
 
-def _kernel_error(
-    exc: Exception, request: schema.CheckRequest | None = None, ids: tuple[str, ...] = ()
-) -> Exception:
+def _kernel_error(exc: Exception, keys: convert.ResponseKeys) -> Exception:
     """Locate a ValueError/TypeError from ``check`` itself by the field it carries
     (:class:`polycheck.errors.ArgumentError` / ``ArgumentTypeError``): an actor mode maps to the request's
-    actor of the same id, a plan to its index, an option to ``options.<name>``; no message is parsed."""
+    actor (the library keeps the request's actor order: index a is ``actors[a]``, the horizon carrier
+    after them), a plan to its index, an option to ``options.<name>``; no message is parsed."""
     from polycheck.errors import ArgumentError, ArgumentTypeError
 
     message = str(exc)
     loc: tuple[str | int, ...] = ()
     if isinstance(exc, (ArgumentError, ArgumentTypeError)):
-        if exc.field == "pred" and len(exc.index) == 2 and exc.index[0] < len(ids) and request is not None:
-            actor_id = ids[exc.index[0]]
-            where = next((i for i, a in enumerate(request.actors) if a.id == actor_id), None)
-            if where is not None:
-                loc = ("actors", where, "modes", exc.index[1], "mean")
+        if exc.field == "pred" and len(exc.index) == 2 and exc.index[0] < len(keys.modes_per_actor):
+            a, m = exc.index
+            loc = keys.mode_loc(a, m)
         elif exc.field == "plans":
             loc = exc.path  # the library's plan p is the request's plans[p]
         elif exc.field in schema.CheckOptions.model_fields:
@@ -100,21 +97,33 @@ def _check(
 
     deadline.check("waiting for a slot")
     t0 = time.perf_counter()
-    request = codec.decode(
-        schema.CheckRequest,
-        body,
-        media_in,
-        lambda raw: cost.over_budget(cost.raw_check_terms(raw, settings)),
-        cost.PRECHECK_BYTES,
-    )
-    t1 = time.perf_counter()
-    cost.over_budget(cost.check_terms(request, settings))
-    n_plans = len(request.plans)
-    deadline.check("validating the request")
-    try:
-        inputs = convert.check_inputs(request, deadline)
-    except convert.InputError as exc:
-        raise _input_error(exc) from exc
+    request: schema.CheckRequest | schema.ArraysCheckRequest
+    if media_in == codec.ARRAYS:
+        request = codec.decode(schema.ArraysCheckRequest, body, media_in)
+        t1 = time.perf_counter()
+        cost.over_budget(arrays.cost_terms(request, settings))
+        deadline.check("validating the request")
+        try:
+            inputs, keys = arrays.check_inputs(request)
+        except convert.InputError as exc:
+            raise _input_error(exc) from exc
+    else:
+        request = codec.decode(
+            schema.CheckRequest,
+            body,
+            media_in,
+            lambda raw: cost.over_budget(cost.raw_check_terms(raw, settings)),
+            cost.PRECHECK_BYTES,
+        )
+        t1 = time.perf_counter()
+        cost.over_budget(cost.check_terms(request, settings))
+        deadline.check("validating the request")
+        try:
+            inputs = convert.check_inputs(request, deadline)
+        except convert.InputError as exc:
+            raise _input_error(exc) from exc
+        keys = convert.ResponseKeys.of(request)
+    n_plans = len(keys.plan_ids)
     t2 = time.perf_counter()
     try:
         result = polycheck_check(
@@ -126,7 +135,7 @@ def _check(
             **inputs.options,
         )
     except (ValueError, TypeError) as exc:
-        raise _kernel_error(exc, request, inputs.predictions.ids) from exc
+        raise _kernel_error(exc, keys) from exc
     t3 = time.perf_counter()
     timing = {
         "queue": 1e3 * (t0 - enqueued),
@@ -135,7 +144,7 @@ def _check(
         "check": 1e3 * (t3 - t2),
     }
     timing.update({f"check_{k}": float(v) for k, v in result.timing_ms.items() if k != "total"})
-    response = convert.check_response(request, inputs, result, {})
+    response = convert.check_response(keys, inputs, result, {})
     t4 = time.perf_counter()
     timing["respond"] = 1e3 * (t4 - t3)
     timing["total"] = 1e3 * (t4 - enqueued)
@@ -156,6 +165,19 @@ def fit(
 def _fit(
     body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
 ) -> Outcome:
+    if media_in == codec.ARRAYS:
+        raise ApiError(
+            415,
+            "unsupported_media_type",
+            f"POST /v1/fit takes application/json or application/msgpack, not {codec.ARRAYS}",
+            [
+                {
+                    "loc": ["header", "content-type"],
+                    "msg": "not taken by /v1/fit",
+                    "type": "unsupported_media_type",
+                }
+            ],
+        )
     deadline.check("waiting for a slot")
     t0 = time.perf_counter()
     request = codec.decode(schema.FitRequest, body, media_in, lambda raw: _fit_precheck(raw, settings))
