@@ -2,12 +2,13 @@
 
 Usage::
 
-    python benchmarks/bench_kernel.py [--quick] [--only S1,S1c,S2,S2x5,S3,scaling] [--threads 1,2]
+    python benchmarks/bench_kernel.py [--quick] [--only S1,S1c,S2,S2x5,S2x10,S3,scaling] [--threads 1,2]
 
-Scenes (``kernel_scenes.py``): S1 (200 plans × 50 actors, discrete at t = 0.1 … 8.0 s), S1c (S1 certified
-continuous), S2 (1000 plans × 100 actors × 6 modes, continuous), S2x5 (the S2 actors against the S2 fan tiled
-5 times), S3 (the densest NGSIM scene of the sample with 8 s of recording, recorded futures as waypoint
-predictions, plans around one real car), and a scaling sweep over subsets of S2 (``scaling``).
+Scenes (``kernel_scenes.py``): S1 (200 plans × 50 actors, discrete at t = 0.1 … 8.0 s), S1c (S1
+certified continuous), S2 (1000 plans × 100 actors × 6 modes, continuous), S2x5 / S2x10 (the S2 actors
+against the S2 fan tiled 5 / 10 times), S3 (the densest NGSIM scene of the sample with 8 s of recording,
+recorded futures as waypoint predictions, plans around one real car), and a scaling sweep over subsets of
+S2 (``scaling``).
 
 Rows (``peers.py``): polycheck (the whole ``check`` call, poses from coefficients included; every
 combination of ``pairs``, ``clearance`` and thread count), numpy SAT (vectorised, every pair-step),
@@ -20,8 +21,8 @@ Timing: every row is run once untimed (JIT loading, verdicts), then the rows are
 rounds (each round runs every row once, in a fresh random order) because the 2 cores are shared; we report the
 median and the spread (p25–p75, min–max) of each row. The verdicts of every row are compared with the
 reference (S1/S2: ``data/scenes/*_reference.json``; S3: a brute-force SAT at 10 Hz and 1 kHz computed
-here; S2x5: copy 0 against S2's reference, the rest against CommonRoad); any mismatch is listed with its plan
-ids and makes the script exit with status 1 (after writing the results).
+here; S2x5, S2x10: copy 0 against S2's reference, the rest against CommonRoad); any mismatch is listed
+with its plan ids and makes the script exit with status 1 (after writing the results).
 
 Modules: ``kernel_scenes`` (the scenes), ``peers`` (the peers' calls), ``kernel_rows`` (what each row times,
 the sections), ``kernel_verify`` (verdicts against the references), ``kernel_report`` (targets, tables,
@@ -55,13 +56,13 @@ sys.path.insert(0, str(HERE))
 import kernel_scenes as ks  # noqa: E402
 import peers  # noqa: E402
 from kernel_report import build_targets, evaluate_targets, fmt_value, print_table, row_json, write_markdown  # noqa: E402
-from kernel_rows import Row, Section, run_rows, section_s1, section_s2, section_s2x5, section_s3  # noqa: E402
+from kernel_rows import Row, Section, run_rows, section_s1, section_s2, section_s3, section_tiled  # noqa: E402
 from kernel_verify import ref_steps_of, verify  # noqa: E402
 
 from polycheck.checking import check  # noqa: E402
 
 RESULTS = HERE / "results"
-ALL_PARTS = ("S1", "S1c", "S2", "S2x5", "S3", "scaling")
+ALL_PARTS = ("S1", "S1c", "S2", "S2x5", "S2x10", "S3", "scaling")
 
 
 def run_probes(threads: int, quick: bool) -> dict[str, Any]:
@@ -410,7 +411,7 @@ def main() -> int:
             },
         )
         sections.append(sec)
-    if parts & {"S2", "S2x5", "scaling"}:
+    if parts & {"S2", "S2x5", "S2x10", "scaling"}:
         s2 = ks.scene_s2()
     if "S2" in parts:
         assert s2 is not None
@@ -431,13 +432,16 @@ def main() -> int:
         sections.append(sec)
         print("  [S2] fresh-process probes (import, first call, RSS)", flush=True)
         extra["probes"] = run_probes(2 if 2 in threads else max(threads), args.quick)
-    if parts & {"S2x5", "scaling"}:
+    if parts & {"S2x5", "S2x10", "scaling"}:
         assert s2 is not None
-        s2x5 = ks.scene_s2x5(s2)
-    if "S2x5" in parts:
+        s2x5 = ks.scene_s2_tiled(s2, 5)
+    for name in ("S2x5", "S2x10"):
+        if name not in parts:
+            continue
         assert s2 is not None and s2x5 is not None
-        sec = section_s2x5(s2x5, threads, args.quick)
-        run_rows(sec.rows, "S2x5")
+        tiled = s2x5 if name == "S2x5" else ks.scene_s2_tiled(s2, 10)
+        sec = section_tiled(tiled, threads, args.quick)
+        run_rows(sec.rows, name)
         cr = next(r for r in sec.rows if r.method == "CommonRoad box2d")
         ref = {"copy0": (s2.n_plans, s2.ref_first_1khz), "copy0_pairs": s2.ref_pairs_1khz}
         if cr.verdict is not None:
@@ -448,7 +452,7 @@ def main() -> int:
                     "name_10hz": "CommonRoad box2d (first step per plan)",
                 }
             )
-        verify(sec, s2x5, ref)
+        verify(sec, tiled, ref)
         cr.check = {}
         sections.append(sec)
     if "S3" in parts:

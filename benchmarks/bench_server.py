@@ -4,16 +4,18 @@
 
 Starts ``polycheck serve`` on a free loopback port (default settings: 1 worker, serial kernels, admission
 sized to the cores), then an httpx async loop sends the pre-encoded payloads of
-``benchmarks/payloads/`` (make them with ``make_payloads.py``) from 1 and 8 concurrent clients, JSON and
-msgpack, for ``--duration`` seconds each, and finally a ``--soak`` run at 8 clients (JSON) watching errors
-and the server's RSS. Prints a table and writes JSON with the machine, versions and thread counts.
+``benchmarks/payloads/`` (make them with ``make_payloads.py``) from 1 and 8 concurrent clients, JSON,
+msgpack and the array-native body, for ``--duration`` seconds each, and finally a ``--soak`` run at 8
+clients (JSON) watching errors and the server's RSS. Prints a table and writes JSON with the machine,
+versions and thread counts.
 
 Side by side: the in-process ``polycheck.check`` time on the same objects (threads=1, as the server runs
 it) and the in-process time of parsing + converting + checking; the generator's own CPU (it shares the
 cores with the server) and the server's CPU.
 
-Targets (issue 4, 2 cores): 1 client JSON p50 overhead (end-to-end - in-process check) <= 10 ms; 8 clients
-throughput >= 1.6 x 1 client and p99 <= 3 x p50; the soak with 0 errors and RSS growth <= 10 %.
+Targets (issues 4 and 13, 2 cores): 1 client p50 overhead (end-to-end - in-process check) <= 10 ms with
+JSON, <= 5 ms with the array-native body; 8 clients throughput >= 1.6 x 1 client and p99 <= 3 x p50; the
+soak with 0 errors and RSS growth <= 10 %.
 """
 
 from __future__ import annotations
@@ -39,7 +41,11 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 PAYLOADS = REPO / "benchmarks" / "payloads"
-MEDIA = {"json": "application/json", "msgpack": "application/msgpack"}
+MEDIA = {
+    "json": "application/json",
+    "msgpack": "application/msgpack",
+    "arrays": "application/vnd.polycheck.arrays+msgpack",  # the array-native body; answers in msgpack
+}
 
 
 def free_port() -> int:
@@ -139,7 +145,7 @@ async def load(url: str, body: bytes, media: str, clients: int, seconds: float) 
     stages: dict[str, list[float]] = {}
     statuses: dict[int, int] = {}
     errors = 0
-    headers = {"content-type": media, "accept": media}
+    headers = {"content-type": media, "accept": media if media != MEDIA["arrays"] else MEDIA["msgpack"]}
     limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
     async with httpx.AsyncClient(base_url=url, timeout=30.0, limits=limits) as http:
         for _ in range(2):  # warm connections
@@ -270,7 +276,13 @@ def main() -> int:
         return next(p for p in points if p["format"] == fmt and p["clients"] == clients)
 
     j1, j8 = find("json", 1), find("json", 8)
+    a1 = find("arrays", 1)
     targets = {
+        "p50_overhead_arrays_1_client_ms": {
+            "value": a1["p50_ms"] - reference["check_ms"],
+            "target": "<= 5",
+            "met": a1["p50_ms"] - reference["check_ms"] <= 5,
+        },
         "p50_overhead_json_1_client_ms": {
             "value": j1["p50_ms"] - reference["check_ms"],
             "target": "<= 10",

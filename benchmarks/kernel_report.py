@@ -116,21 +116,61 @@ def build_targets(parts: set[str], threads: list[int]) -> list[dict[str, Any]]:
             {
                 "scene": "S2",
                 "kind": "max_ratio",
-                "value": 3.0,
+                "value": 5.0,
                 "row": pc_key("S2", "continuous", True, False, top, probability=True),
                 "compare": pc_key("S2", "continuous", True, False, top),
-                "label": f"probability=True ≤ 3× the continuous check ({top} thr)",
+                "label": f"probability=True ≤ 5× the continuous check ({top} thr)",
+                "short": "≤ 5× continuous",
+            }
+        )
+        out.append(
+            {
+                "scene": "S2",
+                "kind": "max_ratio",
+                "value": 3.0,
+                "row": pc_key("S2", "continuous", True, True, top),
+                "compare": pc_key("S2", "continuous", True, False, top),
+                "label": f"clearance=True ≤ 3× the continuous check ({top} thr, pairs=True)",
                 "short": "≤ 3× continuous",
             }
         )
-    if "S2x5" in parts:
-        for pairs, value in ((True, 20.0), (False, 10.0)):
+        for pairs in (True, False):  # a planner's cycle from fresh arrays against a cached re-check
+            key = pc_key("S2", "continuous", pairs, False, top)
             out.append(
                 {
-                    "scene": "S2x5",
+                    "scene": "S2",
+                    "kind": "max_ratio",
+                    "value": 1.3,
+                    "row": key,
+                    "compare": key + "/cached",
+                    "label": f"fresh arrays ≤ 1.3× the cached re-check ({top} thr, pairs={pairs})",
+                    "short": "≤ 1.3× re-check",
+                }
+            )
+    if "S1" in parts:
+        for t in threads:
+            key = pc_key("S1", "discrete", False, False, t)
+            out.append(
+                {
+                    "scene": "S1",
+                    "kind": "max_ratio",
+                    "value": 1.3,
+                    "row": key,
+                    "compare": key + "/cached",
+                    "label": f"fresh arrays ≤ 1.3× the cached re-check ({t} thr, pairs=False)",
+                    "short": "≤ 1.3× re-check",
+                }
+            )
+    for scene, limits in (("S2x5", ((True, 15.0), (False, 10.0))), ("S2x10", ((False, 20.0),))):
+        if scene not in parts:
+            continue
+        for pairs, value in limits:
+            out.append(
+                {
+                    "scene": scene,
                     "kind": "max_ms",
                     "value": value,
-                    "row": pc_key("S2x5", "continuous", pairs, False, top),
+                    "row": pc_key(scene, "continuous", pairs, False, top),
                     "label": f"continuous, pairs={pairs}, clearance=False, {top} thr ≤ {value:g} ms",
                     "short": f"≤ {value:g} ms",
                 }

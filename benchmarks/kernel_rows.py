@@ -367,25 +367,25 @@ def section_s2(scene: ks.BenchScene, threads: list[int], quick: bool) -> Section
     return Section("S2", rows, info=scene.info)
 
 
-def section_s2x5(scene: ks.BenchScene, threads: list[int], quick: bool) -> Section:
+def section_tiled(scene: ks.BenchScene, threads: list[int], quick: bool) -> Section:
+    """S2x5 / S2x10 (``scene.name``): continuous and discrete polycheck, the numpy poses, CommonRoad."""
+    name = scene.name
     fast = 3 if quick else 15
     top = max(threads)
     rows: list[Row] = []
     for t in threads:
         for pairs in (True, False):
-            rows.append(polycheck_row(scene, "S2x5", True, pairs, False, t, fast))
-    if not quick:
-        rows.append(polycheck_row(scene, "S2x5", True, True, True, top, 5))
+            rows.append(polycheck_row(scene, name, True, pairs, False, t, fast))
+    if not quick and name == "S2x5":
+        rows.append(polycheck_row(scene, name, True, True, True, top, 5))
     for pairs in (True, False):
-        rows.append(polycheck_row(scene, "S2x5", False, pairs, False, top, fast))
+        rows.append(polycheck_row(scene, name, False, pairs, False, top, fast))
     inp = scene.peer_input()
-    rows.append(poses_row("S2x5", scene, 2 if quick else 5))
+    rows.append(poses_row(name, scene, 2 if quick else 5))
     rows.append(
-        peer_row(
-            "S2x5", "CommonRoad box2d", lambda: peers.run_commonroad(inp), 2 if quick else 7, False, [top]
-        )
+        peer_row(name, "CommonRoad box2d", lambda: peers.run_commonroad(inp), 2 if quick else 7, False, [top])
     )
-    return Section("S2x5", rows, info=scene.info)
+    return Section(name, rows, info=scene.info)
 
 
 def section_s3(scene: ks.BenchScene, threads: list[int], quick: bool) -> Section:

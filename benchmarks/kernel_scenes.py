@@ -28,7 +28,19 @@ NGSIM = REPO / "data" / "sample" / "ngsim_tracks.csv.gz"
 TIMES_10HZ = np.arange(1, 81) / 10.0
 
 #: S2×5: copy k of the S2 fan is shifted rigidly by (dx, dy) metres (copy 0 is S2 itself).
-TILE_SHIFTS = ((0.0, 0.0), (0.5, 0.15), (-0.5, -0.15), (1.0, -0.3), (-1.0, 0.3))
+#: Shifts (m) of the tiled copies of S2's fan: S2x5 takes the first 5, S2x10 all 10.
+TILE_SHIFTS = (
+    (0.0, 0.0),
+    (0.5, 0.15),
+    (-0.5, -0.15),
+    (1.0, -0.3),
+    (-1.0, 0.3),
+    (0.25, -0.45),
+    (-0.25, 0.45),
+    (1.5, 0.1),
+    (-1.5, -0.1),
+    (0.75, 0.6),
+)
 
 
 @dataclass
@@ -127,12 +139,13 @@ def scene_s2() -> BenchScene:
     return _npz_scene("S2", "s2.npz", "s2_reference.json")
 
 
-def scene_s2x5(s2: BenchScene) -> BenchScene:
-    """S2×5: the S2 actors against 5000 plans, the S2 fan tiled 5 times, copy k rigidly shifted by
-    ``TILE_SHIFTS[k]`` (m). Reference: copy 0 is S2 (its verdicts must equal S2's)."""
+def scene_s2_tiled(s2: BenchScene, copies: int) -> BenchScene:
+    """S2x5 / S2x10: the S2 actors against ``copies`` × 1000 plans, the S2 fan tiled, copy k rigidly
+    shifted by ``TILE_SHIFTS[k]`` (m). Reference: copy 0 is S2 (its verdicts must equal S2's)."""
+    shifts = TILE_SHIFTS[:copies]
     poses = s2.arrays["ego_poses"]
     tiles = []
-    for dx, dy in TILE_SHIFTS:
+    for dx, dy in shifts:
         tile = poses.copy()
         tile[..., 0] += dx
         tile[..., 1] += dy
@@ -148,13 +161,13 @@ def scene_s2x5(s2: BenchScene) -> BenchScene:
         return s2.build()[0], EgoPlans.from_waypoints(*ego)  # type: ignore[misc]
 
     return BenchScene(
-        "S2x5",
+        f"S2x{copies}",
         s2.pred,
         plans,
         s2.times,
         arrays,
         info={
-            "tiling": f"S2's {n} plans × {len(TILE_SHIFTS)} copies shifted by (dx, dy) = {TILE_SHIFTS} m; "
+            "tiling": f"S2's {n} plans × {copies} copies shifted by (dx, dy) = {shifts} m; "
             f"plans [0, {n}) are S2 itself",
             "copy0_plans": n,
         },

@@ -3,8 +3,10 @@
     python benchmarks/make_payloads.py [--scene data/scenes/s1.npz] [--out benchmarks/payloads]
 
 writes ``s1.json`` (a ``POST /v1/check`` body: 50 cubic actors, 200 waypoint plans of 81 poses; positions
-rounded to 1e-4 m, angles and the unitless s, c coefficients to 1e-5, about 460 KB) and ``s1.msgpack``
-(the same object in msgpack, float64). Deterministic: same scene, same bytes.
+rounded to 1e-4 m, angles and the unitless s, c coefficients to 1e-5, about 460 KB), ``s1.msgpack``
+(the same object in msgpack, float64) and ``s1.arrays`` (the same request as the array-native body,
+``application/vnd.polycheck.arrays+msgpack``, made from the library objects the service builds of
+``s1.json``). Deterministic: same scene, same bytes.
 """
 
 from __future__ import annotations
@@ -69,6 +71,26 @@ def s1_request(scene: Path) -> dict:
     }
 
 
+def arrays_request(body: dict) -> dict:
+    """The array-native body of the same request (``polycheck.wire.arrays_check_request``)."""
+    from polycheck_server import convert, schema
+
+    from polycheck import wire
+
+    request = schema.CheckRequest.model_validate(body)
+    inputs = convert.check_inputs(request)
+    options = {k: v for k, v in inputs.options.items() if k != "plan_time_offset"}
+    return wire.arrays_check_request(
+        inputs.predictions,
+        inputs.plans,
+        prediction_time=request.prediction_time,
+        plan_time_offset=request.plan_time_offset,
+        plan_ids=[plan.id for plan in request.plans],
+        actor_types=[actor.type for actor in request.actors],
+        **options,
+    )
+
+
 def main() -> None:
     """Write the payloads."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -80,7 +102,8 @@ def main() -> None:
     text = json.dumps(body, separators=(",", ":"), allow_nan=False)
     (args.out / "s1.json").write_text(text + "\n")
     (args.out / "s1.msgpack").write_bytes(msgpack.packb(body, use_bin_type=True))
-    for name in ("s1.json", "s1.msgpack"):
+    (args.out / "s1.arrays").write_bytes(msgpack.packb(arrays_request(body), use_bin_type=True))
+    for name in ("s1.json", "s1.msgpack", "s1.arrays"):
         print(f"{args.out / name}: {(args.out / name).stat().st_size / 1e3:.1f} kB")
 
 

@@ -46,7 +46,7 @@ class Step:
 STEPS = (
     Step(
         "kernel",
-        "Collision kernel against its peers (S1, S2, S2x5, S3)",
+        "Collision kernel against its peers (S1, S2, S2x5, S2x10, S3)",
         ("python benchmarks/bench_kernel.py --out {out}",),
         ("python benchmarks/bench_kernel.py --quick --only S1,S1c,S2 --out {out}",),
         "kernel.md",
@@ -92,7 +92,7 @@ STEPS = (
             "python benchmarks/bench_server.py --quick --out {out}/server.json",
         ),
         "server.md",
-        "Loopback, S1 payload, 1 and 8 clients, JSON and msgpack, a soak.",
+        "Loopback, S1 payload, 1 and 8 clients, JSON, msgpack and the array-native body, a soak.",
     ),
     Step(
         "hostile",
