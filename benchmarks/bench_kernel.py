@@ -552,6 +552,7 @@ def main() -> int:
         "S2": "continuous rows vs s2_reference.json 1 kHz (488 plans / 1,100 pairs; 9 between the samples), "
         "discrete rows and peers vs 10 Hz (479 / 1,082)",
         "S2x5": "copy 0 vs S2's 1 kHz reference; discrete polycheck vs CommonRoad; continuous ⊇ discrete",
+        "S2x10": "copy 0 vs S2's 1 kHz reference; discrete polycheck vs CommonRoad; continuous ⊇ discrete",
         "S3": "discrete rows and peers vs a brute-force SAT at the instants; continuous vs 1 kHz brute force",
     }
     for key, label in verdict_labels.items():
