@@ -5,7 +5,8 @@
 Starts ``polycheck serve`` on a free loopback port (default settings: 1 worker, serial kernels, admission
 sized to the cores), then an httpx async loop sends the pre-encoded payloads of
 ``benchmarks/payloads/`` (make them with ``make_payloads.py``) from 1 and 8 concurrent clients, JSON,
-msgpack and the array-native body, for ``--duration`` seconds each, and finally a ``--soak`` run at 8
+msgpack and the array-native body, for ``--duration`` seconds each, then ``polycheck.client`` from the
+library objects (binary and JSON: encoding and decoding included), and finally a ``--soak`` run at 8
 clients (JSON) watching errors and the server's RSS. Prints a table and writes JSON with the machine,
 versions and thread counts.
 
@@ -195,6 +196,48 @@ async def load(url: str, body: bytes, media: str, clients: int, seconds: float) 
     }
 
 
+def client_load(url: str, json_body: bytes, fmt: str, seconds: float) -> dict[str, Any]:
+    """One ``polycheck.client.Client`` calling ``check(pred, plans)`` in a loop for ``seconds``: a planner's
+    whole round trip from its own objects (encoding the body and decoding the answer included)."""
+    from polycheck_server import convert, schema
+
+    from polycheck.client import Client
+
+    inputs = convert.check_inputs(schema.CheckRequest.model_validate_json(json_body))
+    pred, plans = inputs.predictions, inputs.plans
+    latencies: list[float] = []
+    errors = 0
+    with Client(url, format=fmt) as client:
+        for _ in range(2):
+            client.check(pred, plans)
+        cpu0, wall0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
+        deadline = wall0 + seconds
+        while time.perf_counter() < deadline:
+            started = time.perf_counter()
+            try:
+                client.check(pred, plans)
+                latencies.append(1e3 * (time.perf_counter() - started))
+            except Exception:
+                errors += 1
+        wall = time.perf_counter() - wall0
+        cpu1 = resource.getrusage(resource.RUSAGE_SELF)
+    lat = np.array(latencies) if latencies else np.array([np.nan])
+    return {
+        "format": f"client-{fmt}",
+        "clients": 1,
+        "requests": len(latencies),
+        "errors": errors,
+        "statuses": {},
+        "seconds": wall,
+        "throughput_rps": len(latencies) / wall,
+        "p50_ms": float(np.percentile(lat, 50)),
+        "p90_ms": float(np.percentile(lat, 90)),
+        "p99_ms": float(np.percentile(lat, 99)),
+        "generator_cpu_cores": ((cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)) / wall,
+        "server_stage_ms_median": {},
+    }
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="5 s per load point, 15 s soak")
@@ -261,6 +304,12 @@ def main() -> int:
                 point["format"] = fmt
                 point["server_cpu_cores"] = (proc_cpu_seconds(server.pid) - cpu0) / point["seconds"]
                 points.append(point)
+        for fmt in ("binary", "json"):
+            print(f"load: polycheck.client ({fmt}), 1 client, {args.duration:.0f} s ...", flush=True)
+            cpu0 = proc_cpu_seconds(server.pid)
+            point = client_load(url, bodies["json"], fmt, args.duration)
+            point["server_cpu_cores"] = (proc_cpu_seconds(server.pid) - cpu0) / point["seconds"]
+            points.append(point)
         print(f"soak: json, 8 clients, {args.soak:.0f} s ...", flush=True)
         rss0 = proc_rss_mb(server.pid)
         soak = asyncio.run(load(url, bodies["json"], MEDIA["json"], 8, args.soak))
@@ -318,7 +367,8 @@ def main() -> int:
     ]
     for p in [*points, {**soak, "clients": "8 (soak)"}]:
         st = p["server_stage_ms_median"]
-        stage = " / ".join(f"{st.get(k, float('nan')):.1f}" for k in ("parse", "convert", "check", "respond"))
+        stages = ("parse", "convert", "check", "respond")
+        stage = " / ".join(f"{st[k]:.1f}" if k in st else "—" for k in stages)
         lines.append(
             f"| {p['format']} | {p['clients']} | {p['requests']} | {p['errors']} | {p['throughput_rps']:.1f} "
             f"| {p['p50_ms']:.1f} | {p['p99_ms']:.1f} | {p['p50_ms'] - check_ms:.1f} | {stage} "

@@ -11,12 +11,9 @@ time (:func:`polycheck.check`, optionally with the collision-probability lower b
 
 from __future__ import annotations
 
-import json
 import time
-import urllib.error
-import urllib.request
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from polycheck_model.inference import Predictor
 from polycheck_model.snapshots import predict_snapshot
@@ -26,7 +23,10 @@ from polycheck.lanes import LaneMap
 from polycheck.planning import Choice, Cost, EgoState, PlanSet, Sampling, choose, sample_plans
 from polycheck.predictions import Predictions
 from polycheck.snapshot import Snapshot
-from polycheck.wire import check_request, result_from_response
+from polycheck.wire import check_request
+
+if TYPE_CHECKING:  # the client (httpx) is the caller's: in-process cycles never import it
+    from polycheck.client import Client
 
 
 @dataclass
@@ -45,29 +45,6 @@ class Cycle:
     timing_ms: dict[str, float] = field(default_factory=dict)
 
 
-class ServiceError(RuntimeError):
-    """The service answered with an error (status and body) or could not be reached."""
-
-
-def post_check(
-    url: str, body: dict[str, Any], token: str | None = None, timeout: float = 30.0
-) -> dict[str, Any]:
-    """``POST url/v1/check`` with a JSON body; the decoded JSON answer (raises :class:`ServiceError`)."""
-    data = json.dumps(body).encode()
-    headers = {"Content-Type": "application/json", "Accept": "application/json"}
-    if token:
-        headers["Authorization"] = f"Bearer {token}"
-    request = urllib.request.Request(url.rstrip("/") + "/v1/check", data=data, headers=headers, method="POST")
-    try:
-        with urllib.request.urlopen(request, timeout=timeout) as response:
-            answer: dict[str, Any] = json.loads(response.read())
-            return answer
-    except urllib.error.HTTPError as exc:
-        raise ServiceError(f"{url}: HTTP {exc.code}: {exc.read().decode(errors='replace')[:500]}") from None
-    except (urllib.error.URLError, OSError) as exc:
-        raise ServiceError(f"{url}: cannot reach the service ({exc})") from None
-
-
 def plan_cycle(
     snapshot: Snapshot,
     lanes: LaneMap | None,
@@ -80,8 +57,7 @@ def plan_cycle(
     clearance: bool = True,
     cost: Cost | None = None,
     max_probability: float | None = None,
-    url: str | None = None,
-    token: str | None = None,
+    client: Client | None = None,
     keep_request: bool = False,
     threads: int | None = 1,
 ) -> Cycle:
@@ -97,7 +73,8 @@ def plan_cycle(
         probability: also compute the collision-probability lower bound.
         clearance: also compute each plan's clearance (the cost's clearance term needs it).
         cost, max_probability: the choice (:func:`polycheck.planning.choose`).
-        url, token: check by ``POST /v1/check`` to this service instead of in process.
+        client: check by the service this :class:`polycheck.client.Client` talks to instead of in process
+            (its :class:`~polycheck.client.ServiceError` propagates).
         keep_request: build the ``/v1/check`` body of the cycle (``Cycle.request``) even in process (it is
             built after the timed stages).
         threads: numba threads of the in-process check (None: every core).
@@ -117,12 +94,10 @@ def plan_cycle(
     types = {a.id: a.agent_type for a in snapshot.actors}
     plan_ids = [f"p{i}" for i in range(len(plans))]
     body: dict[str, Any] = {}
-    if url is None:
+    if client is None:
         result = check(pred, plans.plans, threads=threads, **options)
     else:
-        body = check_request(pred, plans.plans, actor_types=types, plan_ids=plan_ids, **options)
-        answer = post_check(url, body, token)
-        result = result_from_response(answer, pred.ids, pred.n_modes, clearance=clearance)
+        result = client.check(pred, plans.plans, actor_types=types, plan_ids=plan_ids, **options)
     t3 = time.perf_counter()
     timing["check"] = 1e3 * (t3 - t2)
     chosen = choose(result, plans, cost, max_probability)

@@ -85,6 +85,12 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--token", default=None, help="bearer token for --url")
     parser.add_argument(
+        "--format",
+        choices=("binary", "msgpack", "json"),
+        default="binary",
+        help="body format of --url (polycheck.client; binary: the array-native body)",
+    )
+    parser.add_argument(
         "--checkpoint", type=Path, default=None, help="predictor checkpoint (default: the shipped one)"
     )
     parser.add_argument("--no-pictures", action="store_true", help="skip scene.png and scene.gif")
@@ -318,7 +324,7 @@ def _run(args: argparse.Namespace) -> int:
         raise DemoError(f"--checkpoint {args.checkpoint}: no such file")
     started = time.perf_counter()
     table, lanes, scene_id = _load(args)
-    from polycheck_model.cycle import ServiceError, plan_cycle
+    from polycheck_model.cycle import plan_cycle
     from polycheck_model.inference import DEFAULT_CHECKPOINT, Predictor
 
     from polycheck.snapshot import take_snapshot
@@ -357,6 +363,13 @@ def _run(args: argparse.Namespace) -> int:
     records: list[dict[str, float]] = []
     first = None
     bar = tqdm(total=args.cycles, desc="planning cycles", unit="cycle", disable=args.cycles < 5)
+    client = None
+    service_errors: tuple[type[Exception], ...] = ()  # nothing to catch in process
+    if args.url:
+        from polycheck.client import Client, ServiceError
+
+        client = Client(args.url, token=args.token, format=args.format)
+        service_errors = (ServiceError,)
     try:
         for c in range(args.cycles):
             cycle = plan_cycle(
@@ -367,8 +380,7 @@ def _run(args: argparse.Namespace) -> int:
                 n_plans=args.plans,
                 probability=not args.no_probability,
                 max_probability=args.max_probability,
-                url=args.url,
-                token=args.token,
+                client=client,
                 keep_request=c == 0,
                 threads=args.threads,
             )
@@ -382,8 +394,11 @@ def _run(args: argparse.Namespace) -> int:
                     print(f"the recording ends at {end:g} s: stopped after {c + 1} cycles")
                     break
                 snapshot, state = _advance(snapshot, cycle, table, scene_id, STEP_S)
-    except ServiceError as exc:
+    except service_errors as exc:
         raise DemoError(str(exc)) from None
+    finally:
+        if client is not None:
+            client.close()
     bar.close()
     assert first is not None
     wrote = []

@@ -19,6 +19,7 @@ from polycheck.checking import CheckResult
 from polycheck.plans import EgoPlans
 from polycheck.predictions import POLY, WAYPOINTS, Predictions
 from polycheck.shapes import Box, Circle, Compound, Polygon, Shape
+from polycheck.static import StaticObstacles
 
 
 def shape_body(shape: Shape) -> dict[str, Any]:
@@ -284,12 +285,31 @@ def arrays_check_request(
     return body
 
 
+def static_body(static: StaticObstacles | None) -> list[dict[str, Any]]:
+    """The ``static_obstacles`` list of a ``/v1/check`` body (world-frame polygons without holes)."""
+    if static is None:
+        return []
+    out = []
+    for i, (polygon, sid) in enumerate(zip(static.polygons, static.ids, strict=True)):
+        if len(polygon.interiors):
+            raise ValueError(
+                f"static: polygon {i} ({sid!r}) has holes; the wire format takes simple polygons"
+            )
+        points = np.asarray(polygon.exterior.coords, dtype=np.float64)[:-1]
+        out.append({"id": sid, "polygon": points.tolist()})
+    return out
+
+
 def _nan(value: Any) -> float:
     return math.nan if value is None else float(value)
 
 
 def result_from_response(
-    body: Mapping[str, Any], actor_ids: Sequence[str], n_modes: int = 1, clearance: bool = True
+    body: Mapping[str, Any],
+    actor_ids: Sequence[str],
+    n_modes: int = 1,
+    clearance: bool = True,
+    static_ids: Sequence[str] = (),
 ) -> CheckResult:
     """A :class:`CheckResult` from a ``/v1/check`` response (as :func:`polycheck.check` gives it).
 
@@ -299,6 +319,8 @@ def result_from_response(
         n_modes: modes per actor (the size of ``pair_mode_first_time`` when the response has ``hits``).
         clearance: whether the request asked for clearances (a null clearance is then +inf, above the
             cap; else NaN, as in-process).
+        static_ids: the request's static obstacle ids, in order (``static`` and ``static_first_time``
+            index them).
     """
     results = body["results"]
     n, a = len(results), len(actor_ids)
@@ -306,12 +328,20 @@ def result_from_response(
     first = np.array([_nan(r.get("first_time")) for r in results])
     actor = np.array([index.get(r["actor_id"], -1) if r.get("actor_id") is not None else -1 for r in results])
     mode = np.array([r["mode"] if r.get("mode") is not None else -1 for r in results], dtype=np.int64)
+    s_index = {sid: i for i, sid in enumerate(static_ids)}
+    static = np.array(
+        [s_index.get(r["static_id"], -1) if r.get("static_id") is not None else -1 for r in results],
+        dtype=np.int64,
+    )
     pair = np.full((n, a), np.nan)
+    static_first = np.full((n, len(static_ids)), np.nan)
     detail = any("hits" in r and r["hits"] is not None for r in results)
     pair_mode = np.full((n, a, n_modes), np.nan) if detail else None
     for p, r in enumerate(results):
         for hit in r.get("hits") or []:
             if hit.get("actor_id") is None:
+                if hit.get("static_id") in s_index:
+                    static_first[p, s_index[hit["static_id"]]] = float(hit["first_time"])
                 continue
             j = index[hit["actor_id"]]
             t = float(hit["first_time"])
@@ -323,7 +353,7 @@ def result_from_response(
         first_time=first,
         actor=actor.astype(np.int64),
         mode=mode,
-        static=np.full(n, -1, dtype=np.int64),
+        static=static,
         probability=np.array([_nan(r.get("probability")) for r in results]),
         clearance=np.array(
             [
@@ -332,7 +362,7 @@ def result_from_response(
             ]
         ),
         pair_first_time=pair,
-        static_first_time=np.zeros((n, 0)),
+        static_first_time=static_first,
         pair_mode_first_time=pair_mode,
         actor_ids=tuple(actor_ids),
         timing_ms={k: float(v) for k, v in (body.get("timing_ms") or {}).items()},
