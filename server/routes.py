@@ -220,6 +220,21 @@ async def post_check(request: Request) -> Response:
 
 
 @router.post(
+    "/v1/check/autoware",
+    response_model=schema.CheckResponse,
+    openapi_extra=raw_body_openapi(schema.AutowareCheckRequest),
+    responses=responses_openapi(schema.CheckResponse),
+    summary="Check Autoware trajectories against Autoware predicted objects",
+    tags=["check"],
+)
+async def post_check_autoware(request: Request) -> Response:
+    """``autoware_perception_msgs/PredictedObjects`` and ``autoware_planning_msgs/Trajectory`` messages as
+    ``ros2 topic echo`` / a rosbridge gives them (JSON or msgpack), checked as ``/v1/check`` does; a field
+    the conversion refuses is a 422 whose ``loc`` is its path in the message."""
+    return await _run(request, service.check_autoware, "/v1/check/autoware")
+
+
+@router.post(
     "/v1/fit",
     response_model=schema.FitResponse,
     openapi_extra=raw_body_openapi(schema.FitRequest),

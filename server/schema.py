@@ -515,6 +515,25 @@ class ArraysCheckRequest(Strict):
         return start - self.prediction_time
 
 
+class AutowareCheckRequest(Strict):
+    """``POST /v1/check/autoware``: Autoware's own messages, as ``ros2 topic echo`` or a rosbridge gives
+    them (``polycheck.io.autoware``): ``predicted_objects`` an ``autoware_perception_msgs/PredictedObjects``
+    (its ``header.stamp`` is t = 0), ``trajectories`` one ``autoware_planning_msgs/Trajectory`` per
+    candidate plan (each at its own ``header.stamp``; without stamps, at the prediction's), ``ego`` the
+    box of the trajectories' pose (Autoware: the rear axle; ``ref_offset`` forward to the box centre),
+    ``options`` the JSON body's (``fit_degree`` excepted). ``initial_scales``: every object's Laplace scales
+    from its ``initial_pose_with_covariance`` (needed by ``confidence`` / ``probability``).
+
+    Plan ids in the answer are the trajectories' indices ("0", "1", ...); actor ids the uuids in hex.
+    """
+
+    predicted_objects: dict[str, Any]
+    trajectories: Annotated[list[dict[str, Any]], Field(min_length=1, max_length=10_000)]
+    ego: Ego
+    options: CheckOptions = CheckOptions()
+    initial_scales: StrictBool = False
+
+
 class FitActor(Strict):
     """An actor whose waypoint modes are to be fitted; the shape sizes the corner error."""
 

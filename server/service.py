@@ -20,7 +20,7 @@ import numpy as np
 from polycheck.deadline import Deadline
 from polycheck.errors import DeadlineExceeded, Stopped
 
-from . import arrays, codec, convert, cost, schema
+from . import arrays, codec, convert, cost, formats, schema
 from .api_error import ApiError
 from .settings import Settings
 
@@ -93,8 +93,6 @@ def check(
 def _check(
     body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
 ) -> Outcome:
-    from polycheck.checking import check as polycheck_check
-
     deadline.check("waiting for a slot")
     t0 = time.perf_counter()
     request: schema.CheckRequest | schema.ArraysCheckRequest
@@ -123,6 +121,54 @@ def _check(
         except convert.InputError as exc:
             raise _input_error(exc) from exc
         keys = convert.ResponseKeys.of(request)
+    return _answer(inputs, keys, media_out, settings, enqueued, deadline, t0, t1)
+
+
+def check_autoware(
+    body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
+) -> Outcome:
+    """Answer ``POST /v1/check/autoware`` (:mod:`polycheck_server.formats`), as :func:`check` does."""
+    try:
+        deadline.check("waiting for a slot")
+        if media_in == codec.ARRAYS:
+            raise ApiError(
+                415,
+                "unsupported_media_type",
+                f"POST /v1/check/autoware takes application/json or application/msgpack, not {codec.ARRAYS}",
+                [
+                    {
+                        "loc": ["header", "content-type"],
+                        "msg": "not taken here",
+                        "type": "unsupported_media_type",
+                    }
+                ],
+            )
+        t0 = time.perf_counter()
+        request = codec.decode(schema.AutowareCheckRequest, body, media_in)
+        t1 = time.perf_counter()
+        deadline.check("validating the request")
+        try:
+            inputs, keys = formats.autoware_inputs(request, settings)
+        except convert.InputError as exc:
+            raise _input_error(exc) from exc
+        return _answer(inputs, keys, media_out, settings, enqueued, deadline, t0, t1)
+    except Stopped as exc:
+        raise stopped_error(exc, settings) from exc
+
+
+def _answer(
+    inputs: convert.CheckInputs,
+    keys: convert.ResponseKeys,
+    media_out: str,
+    settings: Settings,
+    enqueued: float,
+    deadline: Deadline,
+    t0: float,
+    t1: float,
+) -> Outcome:
+    """Check the converted request and encode the answer (every body format ends here)."""
+    from polycheck.checking import check as polycheck_check
+
     n_plans = len(keys.plan_ids)
     t2 = time.perf_counter()
     try:

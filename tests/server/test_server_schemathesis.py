@@ -46,7 +46,14 @@ CHECKS = [
 def test_api_contract(live_server: LiveServer, mode: GenerationMode) -> None:
     schema = schemathesis.openapi.from_url(f"{live_server.url}/openapi.json")
     operations = [result.ok() for result in schema.get_all_operations()]
-    assert {op.path for op in operations} >= {"/v1/check", "/v1/fit", "/livez", "/readyz", "/metrics"}
+    assert {op.path for op in operations} >= {
+        "/v1/check",
+        "/v1/check/autoware",
+        "/v1/fit",
+        "/livez",
+        "/readyz",
+        "/metrics",
+    }
     for operation in operations:
         has_body = operation.method.upper() == "POST"
         if mode is GenerationMode.NEGATIVE and not has_body:
