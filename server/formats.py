@@ -1,5 +1,6 @@
-"""Planners' own message formats on ``POST /v1/check/<format>``: converted by ``polycheck.io`` into the
-library's objects, then checked like any ``/v1/check`` body (same options, answer and 4xx semantics).
+"""Planners' own message formats on ``POST /v1/check/autoware`` and ``/v1/check/apollo``: converted by
+``polycheck.io`` into the library's objects, then checked like any ``/v1/check`` body (same options,
+answer and 4xx semantics).
 
 A converter's :class:`polycheck.io.autoware.MessageError` names the message field it refuses (its
 ``where``, e.g. ``objects[0].kinematics.predicted_paths[1].path``); it becomes a 422 whose ``loc`` is that
@@ -12,7 +13,10 @@ import re
 
 import numpy as np
 
+from polycheck.io.apollo import adc_trajectory_plans, prediction_obstacles
 from polycheck.io.autoware import MessageError, predicted_objects, trajectory_plans
+from polycheck.plans import EgoPlans
+from polycheck.predictions import Predictions
 
 from . import convert, cost, schema
 from .convert import CheckInputs, InputError, Loc, ResponseKeys
@@ -42,8 +46,6 @@ def autoware_inputs(
         InputError: a message field the converter refuses, or what ``/v1/check`` refuses.
         ApiError: 413, a cost-model term over its budget (counted on the converted objects).
     """
-    if request.options.fit_degree is not None:
-        raise InputError(("options", "fit_degree"), "not taken here: Autoware paths are checked as waypoints")
     try:
         objects = predicted_objects(request.predicted_objects, initial_scales=request.initial_scales)
     except MessageError as exc:
@@ -57,8 +59,45 @@ def autoware_inputs(
         raise _message_error(exc, "trajectories") from exc
     except (ValueError, TypeError) as exc:
         raise InputError(("trajectories",), str(exc)) from exc
-    base = objects.stamp
-    offsets = {0.0 if s is None or base is None else s - base for s in stamps}
+    return _inputs(objects.predictions, objects.stamp, plans, stamps, request.options, settings)
+
+
+def apollo_inputs(request: schema.ApolloCheckRequest, settings: Settings) -> tuple[CheckInputs, ResponseKeys]:
+    """:func:`autoware_inputs` for an Apollo request (``PredictionObstacles`` and ``ADCTrajectory`` s)."""
+    try:
+        obstacles = prediction_obstacles(request.prediction_obstacles)
+    except MessageError as exc:
+        raise _message_error(exc, "prediction_obstacles") from exc
+    except (ValueError, TypeError) as exc:
+        raise InputError(("prediction_obstacles",), str(exc)) from exc
+    ego = request.ego
+    try:
+        plans, stamps = adc_trajectory_plans(request.trajectories, [ego.length, ego.width], ego.ref_offset)
+    except MessageError as exc:
+        raise _message_error(exc, "trajectories") from exc
+    except (ValueError, TypeError) as exc:
+        raise InputError(("trajectories",), str(exc)) from exc
+    inputs, keys = _inputs(obstacles.predictions, obstacles.stamp, plans, stamps, request.options, settings)
+    if obstacles.skipped:
+        inputs.warnings.append(
+            f"obstacles without trajectories were not checked: {', '.join(obstacles.skipped)}"
+        )
+    return inputs, keys
+
+
+def _inputs(
+    pred: Predictions,
+    stamp: float | None,
+    plans: EgoPlans,
+    stamps: list[float | None],
+    options: schema.CheckOptions,
+    settings: Settings,
+) -> tuple[CheckInputs, ResponseKeys]:
+    if options.fit_degree is not None:
+        raise InputError(
+            ("options", "fit_degree"), "not taken here: the messages' paths are checked as waypoints"
+        )
+    offsets = {0.0 if s is None or stamp is None else s - stamp for s in stamps}
     if len(offsets) > 1:  # one plan clock per check: a planner's candidates share their start
         raise InputError(
             ("trajectories",),
@@ -66,22 +105,19 @@ def autoware_inputs(
             "candidates of one planning cycle",
         )
     offset = offsets.pop()
-    pred = objects.predictions
     n_modes = int((pred.prob > 0).sum())
-    steps_horizon = max(pred.horizon, float(np.nanmax(np.asarray(plans.end_time))) + offset)
-    times = request.options.times
+    horizon = max(pred.horizon, float(np.nanmax(np.asarray(plans.end_time))) + offset)
+    times = options.times
     cost.over_budget(
-        cost.terms(
-            settings, plans.n_plans, n_modes, [], steps_horizon, 0 if times is None else len(times), 0, 0
-        )
+        cost.terms(settings, plans.n_plans, n_modes, [], horizon, 0 if times is None else len(times), 0, 0)
     )
-    pred = convert.carry_horizon(pred, steps_horizon)
+    n_actors = pred.n_actors
     inputs = convert.finish_inputs(
-        pred, plans, offset, request.options, None, objects.predictions.n_actors, []
+        convert.carry_horizon(pred, horizon), plans, offset, options, None, n_actors, []
     )
-    modes = [objects.predictions.n_modes] * objects.predictions.n_actors  # padding modes never hit
-    keys = ResponseKeys([str(p) for p in range(plans.n_plans)], [], modes, request.options.detail)
+    modes = [pred.n_modes] * n_actors  # padding modes never hit
+    keys = ResponseKeys([str(p) for p in range(plans.n_plans)], [], modes, options.detail)
     return inputs, keys
 
 
-__all__ = ["autoware_inputs", "where_loc"]
+__all__ = ["apollo_inputs", "autoware_inputs", "where_loc"]

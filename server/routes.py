@@ -235,6 +235,21 @@ async def post_check_autoware(request: Request) -> Response:
 
 
 @router.post(
+    "/v1/check/apollo",
+    response_model=schema.CheckResponse,
+    openapi_extra=raw_body_openapi(schema.ApolloCheckRequest),
+    responses=responses_openapi(schema.CheckResponse),
+    summary="Check Apollo ADC trajectories against Apollo prediction obstacles",
+    tags=["check"],
+)
+async def post_check_apollo(request: Request) -> Response:
+    """``apollo.prediction.PredictionObstacles`` and ``apollo.planning.ADCTrajectory`` messages in
+    protobuf's JSON mapping (JSON or msgpack), checked as ``/v1/check`` does; a field the conversion
+    refuses is a 422 whose ``loc`` is its path in the message (proto field names)."""
+    return await _run(request, service.check_apollo, "/v1/check/apollo")
+
+
+@router.post(
     "/v1/fit",
     response_model=schema.FitResponse,
     openapi_extra=raw_body_openapi(schema.FitRequest),

@@ -534,6 +534,23 @@ class AutowareCheckRequest(Strict):
     initial_scales: StrictBool = False
 
 
+class ApolloCheckRequest(Strict):
+    """``POST /v1/check/apollo``: Apollo's own messages in protobuf's JSON mapping (``polycheck.io.apollo``):
+    ``prediction_obstacles`` an ``apollo.prediction.PredictionObstacles`` (``header.timestamp_sec`` is
+    t = 0; each point's ``gaussian_info`` becomes Laplace scales), ``trajectories`` one
+    ``apollo.planning.ADCTrajectory`` per candidate plan, ``ego`` the box of their pose (the rear axle;
+    ``ref_offset`` forward to the box centre), ``options`` the JSON body's (``fit_degree`` excepted).
+
+    Plan ids in the answer are the trajectories' indices; actor ids the obstacle ids. Obstacles without a
+    trajectory are not checked (named in ``warnings``).
+    """
+
+    prediction_obstacles: dict[str, Any]
+    trajectories: Annotated[list[dict[str, Any]], Field(min_length=1, max_length=10_000)]
+    ego: Ego
+    options: CheckOptions = CheckOptions()
+
+
 class FitActor(Strict):
     """An actor whose waypoint modes are to be fitted; the shape sizes the corner error."""
 

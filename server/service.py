@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -128,27 +130,61 @@ def check_autoware(
     body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
 ) -> Outcome:
     """Answer ``POST /v1/check/autoware`` (:mod:`polycheck_server.formats`), as :func:`check` does."""
+    return _check_format(
+        "autoware",
+        schema.AutowareCheckRequest,
+        formats.autoware_inputs,
+        body,
+        media_in,
+        media_out,
+        settings,
+        enqueued,
+        deadline,
+    )
+
+
+def check_apollo(
+    body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
+) -> Outcome:
+    """Answer ``POST /v1/check/apollo`` (:mod:`polycheck_server.formats`), as :func:`check` does."""
+    return _check_format(
+        "apollo",
+        schema.ApolloCheckRequest,
+        formats.apollo_inputs,
+        body,
+        media_in,
+        media_out,
+        settings,
+        enqueued,
+        deadline,
+    )
+
+
+def _check_format(
+    name: str,
+    model: type[Any],
+    to_inputs: Callable[[Any, Settings], tuple[convert.CheckInputs, convert.ResponseKeys]],
+    body: bytes,
+    media_in: str,
+    media_out: str,
+    settings: Settings,
+    enqueued: float,
+    deadline: Deadline,
+) -> Outcome:
     try:
         deadline.check("waiting for a slot")
         if media_in == codec.ARRAYS:
-            raise ApiError(
-                415,
-                "unsupported_media_type",
-                f"POST /v1/check/autoware takes application/json or application/msgpack, not {codec.ARRAYS}",
-                [
-                    {
-                        "loc": ["header", "content-type"],
-                        "msg": "not taken here",
-                        "type": "unsupported_media_type",
-                    }
-                ],
+            message = (
+                f"POST /v1/check/{name} takes application/json or application/msgpack, not {codec.ARRAYS}"
             )
+            detail = [{"loc": ["header", "content-type"], "msg": message, "type": "unsupported_media_type"}]
+            raise ApiError(415, "unsupported_media_type", message, detail)
         t0 = time.perf_counter()
-        request = codec.decode(schema.AutowareCheckRequest, body, media_in)
+        request = codec.decode(model, body, media_in)
         t1 = time.perf_counter()
         deadline.check("validating the request")
         try:
-            inputs, keys = formats.autoware_inputs(request, settings)
+            inputs, keys = to_inputs(request, settings)
         except convert.InputError as exc:
             raise _input_error(exc) from exc
         return _answer(inputs, keys, media_out, settings, enqueued, deadline, t0, t1)

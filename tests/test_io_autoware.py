@@ -378,3 +378,12 @@ def test_plans_of_different_lengths_end_where_their_points_end() -> None:
     plans, _ = trajectory_plans([trajectory_sample(3.0), short], [4.9, 1.9])
     np.testing.assert_allclose(plans.end_time, [4.0, 1.0])
     assert isinstance(plans, EgoPlans)
+
+
+def test_the_committed_route_body_is_the_samples() -> None:
+    """tests/data/autoware/check_request.json (the README's curl example) carries the two samples."""
+    import json
+
+    body = json.loads((DATA / "check_request.json").read_text())
+    assert body["predicted_objects"] == predicted_objects_sample()
+    assert body["trajectories"] == [trajectory_sample(3.0)]

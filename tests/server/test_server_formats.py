@@ -126,3 +126,55 @@ def test_the_route_is_documented(client: TestClient) -> None:
     doc = client.get("/openapi.json").json()
     assert "AutowareCheckRequest" in doc["components"]["schemas"]
     assert "/v1/check/autoware" in doc["paths"]
+
+
+# -- POST /v1/check/apollo -------------------------------------------------------------------------------
+APOLLO = Path(__file__).resolve().parents[1] / "data" / "apollo"
+
+
+def test_apollo_messages_get_the_in_process_answer(client: TestClient) -> None:
+    from polycheck.io.apollo import adc_trajectory_plans, prediction_obstacles
+
+    obstacles = json.loads((APOLLO / "prediction_obstacles.json").read_text())
+    trajectory = json.loads((APOLLO / "adc_trajectory.json").read_text())
+    fast = copy.deepcopy(trajectory)
+    for p in fast["trajectoryPoint"]:
+        p["pathPoint"]["x"] *= 8 / 3
+    body = {
+        "prediction_obstacles": obstacles,
+        "trajectories": [trajectory, fast],
+        "ego": {"length": 4.9, "width": 1.9, "ref_offset": 1.4},
+        "options": {"probability": True},
+    }
+    response = client.post(
+        "/v1/check/apollo", content=json.dumps(body), headers={"content-type": "application/json"}
+    )
+    assert response.status_code == 200, response.text
+    pred = prediction_obstacles(obstacles).predictions
+    plans, _ = adc_trajectory_plans([trajectory, fast], [4.9, 1.9], 1.4)
+    want = check(pred, plans, probability=True)
+    got = result_from_response(response.json(), pred.ids, pred.n_modes)
+    np.testing.assert_array_equal(got.collides, want.collides)
+    np.testing.assert_array_equal(got.first_time, want.first_time)
+    np.testing.assert_array_equal(got.probability, want.probability)
+    assert response.json()["warnings"] == ["obstacles without trajectories were not checked: 30"]
+    broken = copy.deepcopy(body)
+    broken["prediction_obstacles"]["predictionObstacle"][0]["trajectory"][1]["trajectoryPoint"][3][
+        "relativeTime"
+    ] = 0.0
+    refused = client.post(
+        "/v1/check/apollo", content=json.dumps(broken), headers={"content-type": "application/json"}
+    )
+    assert refused.status_code == 422
+    loc = [
+        "body",
+        "prediction_obstacles",
+        "prediction_obstacle",
+        0,
+        "trajectory",
+        1,
+        "trajectory_point",
+        3,
+        "relative_time",
+    ]
+    assert refused.json()["detail"][0]["loc"] == loc

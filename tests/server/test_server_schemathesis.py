@@ -49,6 +49,7 @@ def test_api_contract(live_server: LiveServer, mode: GenerationMode) -> None:
     assert {op.path for op in operations} >= {
         "/v1/check",
         "/v1/check/autoware",
+        "/v1/check/apollo",
         "/v1/fit",
         "/livez",
         "/readyz",
