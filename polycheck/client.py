@@ -120,6 +120,12 @@ def _retry_after(response: httpx.Response) -> float | None:
     return seconds if math.isfinite(seconds) and seconds >= 0 else None
 
 
+def _transport_error(url: str, exc: httpx.TransportError) -> ServiceError:
+    if isinstance(exc, httpx.TimeoutException):
+        return ServiceError(url, 0, "timeout", f"no answer in time ({type(exc).__name__})")
+    return ServiceError(url, 0, "unreachable", f"cannot reach the service ({exc})")
+
+
 class _Requests:
     """What both clients share: the bodies, the headers and the answers' decoding."""
 
@@ -203,6 +209,16 @@ class _Requests:
             answer, pred.ids, pred.n_modes, clearance=bool(options.get("clearance", True)), static_ids=ids
         )
 
+    def wait_before_retry(self, url: str, response: httpx.Response, attempt: int) -> float | None:
+        """None for an answer to decode; the seconds to wait before the next attempt (a 503 with
+        ``Retry-After``, attempts left); else raises the answer as a :class:`ServiceError`."""
+        if response.status_code == 200:
+            return None
+        wait = _retry_after(response)
+        if wait is None or attempt == self.retries:
+            raise _error(url, response)
+        return min(wait, self.max_retry_wait_s)
+
     def headers_for(self, media: str, request_timeout_s: float | None) -> dict[str, str]:
         headers = dict(self.headers, **{"content-type": media})
         if request_timeout_s is not None:
@@ -254,16 +270,12 @@ class Client(_Requests):
         for attempt in range(self.retries + 1):
             try:
                 response = self.http.post(url, content=content, headers=headers)
-            except httpx.TimeoutException as exc:
-                raise ServiceError(url, 0, "timeout", f"no answer in time ({type(exc).__name__})") from exc
             except httpx.TransportError as exc:
-                raise ServiceError(url, 0, "unreachable", f"cannot reach the service ({exc})") from exc
-            if response.status_code == 200:
+                raise _transport_error(url, exc) from exc
+            wait = self.wait_before_retry(url, response, attempt)
+            if wait is None:
                 return _decode(response)
-            wait = _retry_after(response)
-            if wait is None or attempt == self.retries:
-                raise _error(url, response)
-            time.sleep(min(wait, self.max_retry_wait_s))
+            time.sleep(wait)
         raise AssertionError("unreachable")  # pragma: no cover
 
     def check(
@@ -364,16 +376,12 @@ class AsyncClient(_Requests):
         for attempt in range(self.retries + 1):
             try:
                 response = await self.http.post(url, content=content, headers=headers)
-            except httpx.TimeoutException as exc:
-                raise ServiceError(url, 0, "timeout", f"no answer in time ({type(exc).__name__})") from exc
             except httpx.TransportError as exc:
-                raise ServiceError(url, 0, "unreachable", f"cannot reach the service ({exc})") from exc
-            if response.status_code == 200:
+                raise _transport_error(url, exc) from exc
+            wait = self.wait_before_retry(url, response, attempt)
+            if wait is None:
                 return _decode(response)
-            wait = _retry_after(response)
-            if wait is None or attempt == self.retries:
-                raise _error(url, response)
-            await asyncio.sleep(min(wait, self.max_retry_wait_s))
+            await asyncio.sleep(wait)
         raise AssertionError("unreachable")  # pragma: no cover
 
     async def check(

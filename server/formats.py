@@ -10,6 +10,8 @@ path under the body field that carried the message (``["body", "predicted_object
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 
@@ -23,6 +25,7 @@ from .convert import CheckInputs, InputError, Loc, ResponseKeys
 from .settings import Settings
 
 _PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+T = TypeVar("T")
 
 
 def where_loc(where: str) -> Loc:
@@ -37,6 +40,16 @@ def _message_error(exc: MessageError, field: str) -> InputError:
     return InputError((field, *loc), str(exc).removeprefix(f"{exc.where}: "))
 
 
+def _converted(field: str, convert_message: Callable[[], T]) -> T:
+    """``convert_message()``, its refusal as an :class:`InputError` at ``field`` + the message path."""
+    try:
+        return convert_message()
+    except MessageError as exc:
+        raise _message_error(exc, field) from exc
+    except (ValueError, TypeError) as exc:
+        raise InputError((field,), str(exc)) from exc
+
+
 def autoware_inputs(
     request: schema.AutowareCheckRequest, settings: Settings
 ) -> tuple[CheckInputs, ResponseKeys]:
@@ -46,37 +59,26 @@ def autoware_inputs(
         InputError: a message field the converter refuses, or what ``/v1/check`` refuses.
         ApiError: 413, a cost-model term over its budget (counted on the converted objects).
     """
-    try:
-        objects = predicted_objects(request.predicted_objects, initial_scales=request.initial_scales)
-    except MessageError as exc:
-        raise _message_error(exc, "predicted_objects") from exc
-    except (ValueError, TypeError) as exc:
-        raise InputError(("predicted_objects",), str(exc)) from exc
+    objects = _converted(
+        "predicted_objects",
+        lambda: predicted_objects(request.predicted_objects, initial_scales=request.initial_scales),
+    )
     ego = request.ego
-    try:
-        plans, stamps = trajectory_plans(request.trajectories, [ego.length, ego.width], ego.ref_offset)
-    except MessageError as exc:
-        raise _message_error(exc, "trajectories") from exc
-    except (ValueError, TypeError) as exc:
-        raise InputError(("trajectories",), str(exc)) from exc
+    plans, stamps = _converted(
+        "trajectories",
+        lambda: trajectory_plans(request.trajectories, [ego.length, ego.width], ego.ref_offset),
+    )
     return _inputs(objects.predictions, objects.stamp, plans, stamps, request.options, settings)
 
 
 def apollo_inputs(request: schema.ApolloCheckRequest, settings: Settings) -> tuple[CheckInputs, ResponseKeys]:
     """:func:`autoware_inputs` for an Apollo request (``PredictionObstacles`` and ``ADCTrajectory`` s)."""
-    try:
-        obstacles = prediction_obstacles(request.prediction_obstacles)
-    except MessageError as exc:
-        raise _message_error(exc, "prediction_obstacles") from exc
-    except (ValueError, TypeError) as exc:
-        raise InputError(("prediction_obstacles",), str(exc)) from exc
+    obstacles = _converted("prediction_obstacles", lambda: prediction_obstacles(request.prediction_obstacles))
     ego = request.ego
-    try:
-        plans, stamps = adc_trajectory_plans(request.trajectories, [ego.length, ego.width], ego.ref_offset)
-    except MessageError as exc:
-        raise _message_error(exc, "trajectories") from exc
-    except (ValueError, TypeError) as exc:
-        raise InputError(("trajectories",), str(exc)) from exc
+    plans, stamps = _converted(
+        "trajectories",
+        lambda: adc_trajectory_plans(request.trajectories, [ego.length, ego.width], ego.ref_offset),
+    )
     inputs, keys = _inputs(obstacles.predictions, obstacles.stamp, plans, stamps, request.options, settings)
     if obstacles.skipped:
         inputs.warnings.append(

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from polycheck._typing import NDArrayFloat
-from polycheck.io.autoware import MessageError, load_message
+from polycheck.io.autoware import MessageError, load_message, waypoint_plans
 from polycheck.plans import EgoPlans
 from polycheck.predictions import SCALE_MIN, Actor, Predictions, WaypointMode
 from polycheck.shapes import Box, Polygon, Shape
@@ -272,16 +272,7 @@ def adc_trajectory_plans(
         times, poses, _ = _points(points, f"trajectories[{p}].trajectory_point")
         rows.append((times, poses))
         stamps.append(_stamp(msg, f"trajectories[{p}]"))
-    n_points = max(len(t) for t, _ in rows)
-    times = np.full((len(rows), n_points), np.nan)
-    poses = np.full((len(rows), n_points, 3), np.nan)
-    for p, (t, xyz) in enumerate(rows):
-        times[p, : len(t)], poses[p, : len(t)] = t, xyz
-    try:
-        plans = EgoPlans.from_waypoints(times, poses, extent, ref_offset)
-    except ValueError as exc:  # e.g. relative_time not increasing: named by its index
-        raise MessageError("trajectories", str(exc)) from exc
-    return plans, stamps
+    return waypoint_plans(rows, extent, ref_offset), stamps
 
 
 __all__ = [

@@ -382,16 +382,23 @@ def trajectory_plans(
             for k, pt in enumerate(points)
         ]
         rows.append((np.array(row_t), np.array(row_p)))
+    return waypoint_plans(rows, extent, ref_offset), stamps
+
+
+def waypoint_plans(
+    rows: Sequence[tuple[NDArrayFloat, NDArrayFloat]], extent: Sequence[float], ref_offset: float
+) -> EgoPlans:
+    """Plans of ``(times (K_p,), poses (K_p, 3))`` rows of any lengths: the shorter ones end with NaN
+    waypoints (``EgoPlans.from_waypoints``'s padding); its errors become a :class:`MessageError`."""
     n_points = max(len(t) for t, _ in rows)
     times = np.full((len(rows), n_points), np.nan)
     poses = np.full((len(rows), n_points, 3), np.nan)
     for p, (t, xyz) in enumerate(rows):
         times[p, : len(t)], poses[p, : len(t)] = t, xyz
     try:
-        plans = EgoPlans.from_waypoints(times, poses, extent, ref_offset)
-    except ValueError as exc:  # e.g. time_from_start not increasing: named by its index
+        return EgoPlans.from_waypoints(times, poses, extent, ref_offset)
+    except ValueError as exc:  # e.g. times not increasing: named by their index
         raise MessageError("trajectories", str(exc)) from exc
-    return plans, stamps
 
 
 __all__ = [
@@ -405,4 +412,5 @@ __all__ = [
     "predicted_objects",
     "shape_of",
     "trajectory_plans",
+    "waypoint_plans",
 ]
