@@ -294,16 +294,19 @@ def _stack_poses(run: Sequence[schema.Plan]) -> np.ndarray:
 
 
 def plans(request: schema.CheckRequest) -> EgoPlans:
-    """Build the request's plans as one :class:`EgoPlans`, in request order.
+    """Build the request's plans as one :class:`EgoPlans`, in request order (:func:`plans_of`)."""
+    return plans_of(request.ego, request.plans)
+
+
+def plans_of(ego: schema.Ego, items: Sequence[schema.Plan]) -> EgoPlans:
+    """The plans ``items`` of the box ``ego`` as one :class:`EgoPlans`, in order.
 
     Each run of consecutive plans that share a time grid (or a polynomial degree) is built by one library
     call, the runs are concatenated.
     """
-    ego = request.ego
     extent = np.array([ego.length, ego.width])
     batches = []
     start = 0
-    items = request.plans
     while start < len(items):
         key = _grid_key(items[start])
         stop = start + 1

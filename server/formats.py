@@ -9,6 +9,7 @@ path under the body field that carried the message (``["body", "predicted_object
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from collections.abc import Callable
 from typing import TypeVar
@@ -17,6 +18,8 @@ import numpy as np
 
 from polycheck.io.apollo import adc_trajectory_plans, prediction_obstacles
 from polycheck.io.autoware import MessageError, predicted_objects, trajectory_plans
+from polycheck.io.commonroad_predictions import scenario_predictions
+from polycheck.io.nuplan import nuplan_agents
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 
@@ -34,8 +37,10 @@ def where_loc(where: str) -> Loc:
 
 
 def _message_error(exc: MessageError, field: str) -> InputError:
+    if field == "scenario_xml":  # an XML path, told in the message: the body field is the text
+        return InputError((field,), str(exc))
     loc = where_loc(exc.where)
-    if field == "trajectories" and loc[:1] == ("trajectories",):
+    if loc[:1] == (field,):  # the converter's paths of a list start with its name
         loc = loc[1:]
     return InputError((field, *loc), str(exc).removeprefix(f"{exc.where}: "))
 
@@ -87,6 +92,34 @@ def apollo_inputs(request: schema.ApolloCheckRequest, settings: Settings) -> tup
     return inputs, keys
 
 
+def nuplan_inputs(request: schema.NuplanCheckRequest, settings: Settings) -> tuple[CheckInputs, ResponseKeys]:
+    """:func:`autoware_inputs` for nuPlan agents (their predictions) and ``/v1/check`` plans."""
+    agents = _converted("agents", lambda: nuplan_agents(request.agents, request.reference_time_us))
+    plans = convert.plans_of(request.ego, request.plans)
+    inputs, keys = _inputs(agents.predictions, None, plans, [None], request.options, settings)
+    convert.unique_ids(request.plans, "plans")
+    keys = dataclasses.replace(keys, plan_ids=[plan.id for plan in request.plans])
+    if agents.skipped:
+        inputs.warnings.append(f"agents without predictions were not checked: {', '.join(agents.skipped)}")
+    return inputs, keys
+
+
+def commonroad_inputs(
+    request: schema.CommonRoadCheckRequest, settings: Settings
+) -> tuple[CheckInputs, ResponseKeys]:
+    """:func:`autoware_inputs` for a CommonRoad scenario's predictions and ``/v1/check`` plans."""
+    scenario = _converted(
+        "scenario_xml", lambda: scenario_predictions(request.scenario_xml, request.t0_step, "scenario_xml")
+    )
+    plans = convert.plans_of(request.ego, request.plans)
+    inputs, keys = _inputs(scenario.predictions, None, plans, [None], request.options, settings)
+    convert.unique_ids(request.plans, "plans")
+    keys = dataclasses.replace(keys, plan_ids=[plan.id for plan in request.plans])
+    if scenario.skipped:
+        inputs.warnings.append(f"obstacles with nothing from t0_step on: {', '.join(scenario.skipped)}")
+    return inputs, keys
+
+
 def _inputs(
     pred: Predictions,
     stamp: float | None,
@@ -122,4 +155,4 @@ def _inputs(
     return inputs, keys
 
 
-__all__ = ["apollo_inputs", "autoware_inputs", "where_loc"]
+__all__ = ["apollo_inputs", "autoware_inputs", "commonroad_inputs", "nuplan_inputs", "where_loc"]

@@ -250,6 +250,34 @@ async def post_check_apollo(request: Request) -> Response:
 
 
 @router.post(
+    "/v1/check/nuplan",
+    response_model=schema.CheckResponse,
+    openapi_extra=raw_body_openapi(schema.NuplanCheckRequest),
+    responses=responses_openapi(schema.CheckResponse),
+    summary="Check plans against nuPlan agents' predictions",
+    tags=["check"],
+)
+async def post_check_nuplan(request: Request) -> Response:
+    """NuPlan ``Agent`` s with their ``PredictedTrajectory`` s (nuplan-devkit's field names, as JSON or
+    msgpack) and ``/v1/check`` plans, checked as ``/v1/check`` does."""
+    return await _run(request, service.check_nuplan, "/v1/check/nuplan")
+
+
+@router.post(
+    "/v1/check/commonroad",
+    response_model=schema.CheckResponse,
+    openapi_extra=raw_body_openapi(schema.CommonRoadCheckRequest),
+    responses=responses_openapi(schema.CheckResponse),
+    summary="Check plans against a CommonRoad scenario's predictions",
+    tags=["check"],
+)
+async def post_check_commonroad(request: Request) -> Response:
+    """A CommonRoad scenario's XML text (its trajectory and set-based predictions) and ``/v1/check``
+    plans, checked as ``/v1/check`` does."""
+    return await _run(request, service.check_commonroad, "/v1/check/commonroad")
+
+
+@router.post(
     "/v1/fit",
     response_model=schema.FitResponse,
     openapi_extra=raw_body_openapi(schema.FitRequest),

@@ -551,6 +551,33 @@ class ApolloCheckRequest(Strict):
     options: CheckOptions = CheckOptions()
 
 
+class NuplanCheckRequest(Strict):
+    """``POST /v1/check/nuplan``: nuPlan agents with their predictions as JSON (``polycheck.io.nuplan``:
+    the fields of nuplan-devkit's ``Agent``, ``OrientedBox``, ``StateSE2``, ``SceneObjectMetadata``,
+    ``PredictedTrajectory`` and ``Waypoint``; a waypoint may be null), the ego's ``plans`` as in
+    ``/v1/check`` on the prediction's clock (seconds after ``reference_time_us``, by default the first
+    agent's ``metadata.timestamp_us``), ``options`` the JSON body's (``fit_degree`` excepted)."""
+
+    agents: Annotated[list[dict[str, Any]], Field(max_length=5000)]
+    reference_time_us: Annotated[StrictInt, Field(ge=0)] | None = None
+    ego: Ego
+    plans: Annotated[list[Plan], Field(min_length=1, max_length=100_000)]
+    options: CheckOptions = CheckOptions()
+
+
+class CommonRoadCheckRequest(Strict):
+    """``POST /v1/check/commonroad``: a CommonRoad scenario's XML text (``polycheck.io
+    .commonroad_predictions``: its TrajectoryPredictions and SetBasedPredictions from time step
+    ``t0_step`` on, t = 0 there), the ego's ``plans`` as in ``/v1/check`` (seconds after that step),
+    ``options`` the JSON body's (``fit_degree`` excepted)."""
+
+    scenario_xml: Annotated[str, Field(min_length=1, max_length=8_000_000)]
+    t0_step: Annotated[StrictInt, Field(ge=0, le=1_000_000)] = 0
+    ego: Ego
+    plans: Annotated[list[Plan], Field(min_length=1, max_length=100_000)]
+    options: CheckOptions = CheckOptions()
+
+
 class FitActor(Strict):
     """An actor whose waypoint modes are to be fitted; the shape sizes the corner error."""
 

@@ -160,6 +160,40 @@ def check_apollo(
     )
 
 
+def check_nuplan(
+    body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
+) -> Outcome:
+    """Answer ``POST /v1/check/nuplan`` (:mod:`polycheck_server.formats`), as :func:`check` does."""
+    return _check_format(
+        "nuplan",
+        schema.NuplanCheckRequest,
+        formats.nuplan_inputs,
+        body,
+        media_in,
+        media_out,
+        settings,
+        enqueued,
+        deadline,
+    )
+
+
+def check_commonroad(
+    body: bytes, media_in: str, media_out: str, settings: Settings, enqueued: float, deadline: Deadline
+) -> Outcome:
+    """Answer ``POST /v1/check/commonroad`` (:mod:`polycheck_server.formats`), as :func:`check` does."""
+    return _check_format(
+        "commonroad",
+        schema.CommonRoadCheckRequest,
+        formats.commonroad_inputs,
+        body,
+        media_in,
+        media_out,
+        settings,
+        enqueued,
+        deadline,
+    )
+
+
 def _check_format(
     name: str,
     model: type[Any],

@@ -147,17 +147,37 @@ def commonroad_predictions(path: str | Path, t0_step: int = 0) -> CommonRoadPred
     file = Path(path)
     opener = gzip.open if file.suffix == ".gz" else open
     with opener(file, "rb") as handle:
-        root = ET.parse(handle).getroot()
-    dt = _float(_text(root.get("timeStepSize")), f"{file.name}: timeStepSize")
+        try:
+            root = ET.parse(handle).getroot()
+        except ET.ParseError as exc:
+            raise MessageError(file.name, f"not XML ({exc})") from exc
+    return scenario_predictions(root, t0_step, file.name)
+
+
+def scenario_predictions(
+    scenario: ET.Element | str | bytes, t0_step: int = 0, name: str = "scenario"
+) -> CommonRoadPredictions:
+    """:func:`commonroad_predictions` of a parsed scenario or its XML text (``name`` heads the paths of
+    the errors)."""
+    if isinstance(scenario, (str, bytes)):
+        try:
+            root = ET.fromstring(scenario)
+        except ET.ParseError as exc:
+            raise MessageError(name, f"not XML ({exc})") from exc
+    else:
+        root = scenario
+    if root.tag != "commonRoad":
+        raise MessageError(name, f"the root element is <{root.tag}>, expected <commonRoad>")
+    dt = _float(_text(root.get("timeStepSize")), f"{name}: timeStepSize")
     if not dt > 0:
-        raise MessageError(f"{file.name}: timeStepSize", f"{dt!r}: expected a positive time step")
+        raise MessageError(f"{name}: timeStepSize", f"{dt!r}: expected a positive time step")
     actors: list[Actor] = []
     owners: list[str] = []
     kinds: list[str] = []
     skipped: list[str] = []
     for n, obstacle in enumerate(root.iter("dynamicObstacle")):
         oid = obstacle.get("id", str(n))
-        where = f"{file.name}: dynamicObstacle[{n}](id={oid})"
+        where = f"{name}: dynamicObstacle[{n}](id={oid})"
         occupancies = obstacle.find("occupancySet")
         if occupancies is not None:
             made = 0
@@ -233,7 +253,7 @@ def commonroad_predictions(path: str | Path, t0_step: int = 0) -> CommonRoadPred
     try:
         pred = Predictions.from_actors(actors) if actors else Predictions.from_actors([], horizon=dt)
     except ValueError as exc:  # e.g. a heading that jumps by pi between two states
-        raise MessageError(file.name, str(exc)) from exc
+        raise MessageError(name, str(exc)) from exc
     return CommonRoadPredictions(pred, tuple(owners), tuple(kinds), dt, tuple(skipped))
 
 
@@ -243,4 +263,4 @@ def _text(value: str | None) -> ET.Element:
     return elem
 
 
-__all__ = ["CommonRoadPredictions", "commonroad_predictions"]
+__all__ = ["CommonRoadPredictions", "commonroad_predictions", "scenario_predictions"]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -178,3 +179,103 @@ def test_apollo_messages_get_the_in_process_answer(client: TestClient) -> None:
         "relative_time",
     ]
     assert refused.json()["detail"][0]["loc"] == loc
+
+
+# -- POST /v1/check/nuplan and /v1/check/commonroad ----------------------------------------------------------
+SAMPLE = Path(__file__).resolve().parents[2] / "data" / "sample" / "commonroad" / "ngsim" / "US101"
+
+
+def _plans_body(x0: float, y0: float, speeds: list[float]) -> list[dict[str, Any]]:
+    t = np.linspace(0.0, 1.2, 13)
+    return [
+        {"id": f"v{v:g}", "times": t.tolist(), "poses": [[x0 + v * s, y0, 0.0] for s in t]} for v in speeds
+    ]
+
+
+def test_commonroad_scenarios_get_the_in_process_answer(client: TestClient) -> None:
+    import gzip
+
+    from polycheck import EgoPlans
+    from polycheck.io.commonroad_predictions import commonroad_predictions
+
+    path = SAMPLE / "USA_US101-1_1_S-1.xml.gz"
+    plans = _plans_body(-5.0, 2.8, [30.0]) + _plans_body(-5.0, 60.0, [5.0])  # behind it, fast; far away
+    body = {
+        "scenario_xml": gzip.open(path).read().decode(),
+        "ego": {"length": 4.5, "width": 1.8},
+        "plans": plans,
+    }
+    response = client.post(
+        "/v1/check/commonroad", content=json.dumps(body), headers={"content-type": "application/json"}
+    )
+    assert response.status_code == 200, response.text
+    t = np.linspace(0.0, 1.2, 13)
+    poses = np.array([p["poses"] for p in plans])
+    want = check(commonroad_predictions(path).predictions, EgoPlans.from_waypoints(t, poses, [4.5, 1.8]))
+    results = response.json()["results"]
+    assert [r["plan_id"] for r in results] == ["v30", "v5"]
+    assert [r["collides"] for r in results] == want.collides.tolist() == [True, False]
+    text = body["scenario_xml"]
+    at = text.index("<x>", text.index("<occupancy>"))  # the first point of the first occupancy
+    bad = dict(body, scenario_xml=text[:at] + "<x>oops" + text[text.index("</x>", at) :])
+    refused = client.post(
+        "/v1/check/commonroad", content=json.dumps(bad), headers={"content-type": "application/json"}
+    )
+    assert refused.status_code == 422 and refused.json()["detail"][0]["loc"] == ["body", "scenario_xml"]
+    assert "occupancy[0].shape.polygon[0].point[0].x" in refused.json()["detail"][0]["msg"]
+
+
+def test_nuplan_agents_get_the_in_process_answer(client: TestClient) -> None:
+    from polycheck import EgoPlans
+    from polycheck.io.nuplan import nuplan_agents
+
+    t0 = 1_630_000_000_000_000
+    waypoints = [
+        {
+            "time_point": {"time_us": t0 + 100_000 * k},
+            "oriented_box": {
+                "center": {"x": 20.0 - 5.0 * 0.1 * k, "y": 0.0, "heading": math.pi},
+                "length": 4.6,
+                "width": 1.9,
+                "height": 1.5,
+            },
+        }
+        for k in range(13)
+    ]
+    agent = {
+        "tracked_object_type": "VEHICLE",
+        "box": {
+            "center": {"x": 20.0, "y": 0.0, "heading": math.pi},
+            "length": 4.6,
+            "width": 1.9,
+            "height": 1.5,
+        },
+        "metadata": {"timestamp_us": t0, "token": "a", "track_id": 1, "track_token": "car"},
+        "predictions": [{"probability": 1.0, "waypoints": [*waypoints, None, None]}],
+    }
+    plans = _plans_body(0.0, 0.0, [8.0, 0.0]) + _plans_body(0.0, 6.0, [8.0])
+    plans[2]["id"] = "beside"
+    body = {
+        "agents": [agent],
+        "ego": {"length": 4.5, "width": 1.8},
+        "plans": plans,
+        "options": {"detail": True},
+    }
+    response = client.post(
+        "/v1/check/nuplan", content=json.dumps(body), headers={"content-type": "application/json"}
+    )
+    assert response.status_code == 200, response.text
+    t = np.linspace(0.0, 1.2, 13)
+    want = check(
+        nuplan_agents([agent]).predictions,
+        EgoPlans.from_waypoints(t, np.array([p["poses"] for p in plans]), [4.5, 1.8]),
+    )
+    results = response.json()["results"]
+    assert [r["collides"] for r in results] == want.collides.tolist() == [True, False, False]
+    assert results[0]["actor_id"] == "car" and results[0]["hits"][0]["mode"] == 0
+    agent["predictions"][0]["waypoints"] = [waypoints[0], None]
+    refused = client.post(
+        "/v1/check/nuplan", content=json.dumps(body), headers={"content-type": "application/json"}
+    )
+    assert refused.status_code == 422
+    assert refused.json()["detail"][0]["loc"] == ["body", "agents", 0, "predictions", 0, "waypoints"]

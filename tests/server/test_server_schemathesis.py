@@ -50,6 +50,8 @@ def test_api_contract(live_server: LiveServer, mode: GenerationMode) -> None:
         "/v1/check",
         "/v1/check/autoware",
         "/v1/check/apollo",
+        "/v1/check/nuplan",
+        "/v1/check/commonroad",
         "/v1/fit",
         "/livez",
         "/readyz",
