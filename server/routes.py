@@ -29,6 +29,7 @@ from . import codec, schema, service
 from .admission import Admission
 from .api_error import ApiError
 from .errors import ERROR_RESPONSES
+from .examples import EXAMPLES
 from .metrics import Metrics
 from .settings import Settings
 
@@ -44,10 +45,13 @@ def _ref(name: str) -> dict[str, str]:
 REQUEST_MODELS: list[type[Any]] = []
 
 
-def raw_body_openapi(model: type[Any], arrays: type[Any] | None = None) -> dict[str, Any]:
+def raw_body_openapi(
+    model: type[Any], arrays: type[Any] | None = None, example: str | None = None
+) -> dict[str, Any]:
     """``openapi_extra`` of a raw-body route that takes ``model`` as JSON or msgpack, and ``arrays`` (the
-    array-native body, :mod:`polycheck_server.arrays`) when given; the models are added to the document's
-    components."""
+    array-native body, :mod:`polycheck_server.arrays`) when given, with the JSON example of
+    :data:`polycheck_server.examples.EXAMPLES` for the route ``example``; the models are added to the
+    document's components."""
     content: dict[str, Any] = {}
     for media, body in ((codec.JSON, model), (codec.MSGPACK, model), (codec.ARRAYS, arrays)):
         if body is None:
@@ -55,6 +59,9 @@ def raw_body_openapi(model: type[Any], arrays: type[Any] | None = None) -> dict[
         if body not in REQUEST_MODELS:
             REQUEST_MODELS.append(body)
         content[media] = {"schema": _ref(body.__name__)}
+    if example is not None:
+        summary, value = EXAMPLES[example]
+        content[codec.JSON]["examples"] = {"example": {"summary": summary, "value": value}}
     return {"requestBody": {"required": True, "content": content}}
 
 
@@ -203,7 +210,7 @@ async def _run(request: Request, job: Callable[..., service.Outcome], route: str
 @router.post(
     "/v1/check",
     response_model=schema.CheckResponse,
-    openapi_extra=raw_body_openapi(schema.CheckRequest, schema.ArraysCheckRequest),
+    openapi_extra=raw_body_openapi(schema.CheckRequest, schema.ArraysCheckRequest, "/v1/check"),
     responses=responses_openapi(schema.CheckResponse),
     summary="Check candidate plans against predictions",
     tags=["check"],
@@ -222,7 +229,7 @@ async def post_check(request: Request) -> Response:
 @router.post(
     "/v1/check/autoware",
     response_model=schema.CheckResponse,
-    openapi_extra=raw_body_openapi(schema.AutowareCheckRequest),
+    openapi_extra=raw_body_openapi(schema.AutowareCheckRequest, example="/v1/check/autoware"),
     responses=responses_openapi(schema.CheckResponse),
     summary="Check Autoware trajectories against Autoware predicted objects",
     tags=["check"],
@@ -237,7 +244,7 @@ async def post_check_autoware(request: Request) -> Response:
 @router.post(
     "/v1/check/apollo",
     response_model=schema.CheckResponse,
-    openapi_extra=raw_body_openapi(schema.ApolloCheckRequest),
+    openapi_extra=raw_body_openapi(schema.ApolloCheckRequest, example="/v1/check/apollo"),
     responses=responses_openapi(schema.CheckResponse),
     summary="Check Apollo ADC trajectories against Apollo prediction obstacles",
     tags=["check"],
@@ -252,7 +259,7 @@ async def post_check_apollo(request: Request) -> Response:
 @router.post(
     "/v1/check/nuplan",
     response_model=schema.CheckResponse,
-    openapi_extra=raw_body_openapi(schema.NuplanCheckRequest),
+    openapi_extra=raw_body_openapi(schema.NuplanCheckRequest, example="/v1/check/nuplan"),
     responses=responses_openapi(schema.CheckResponse),
     summary="Check plans against nuPlan agents' predictions",
     tags=["check"],
@@ -266,7 +273,7 @@ async def post_check_nuplan(request: Request) -> Response:
 @router.post(
     "/v1/check/commonroad",
     response_model=schema.CheckResponse,
-    openapi_extra=raw_body_openapi(schema.CommonRoadCheckRequest),
+    openapi_extra=raw_body_openapi(schema.CommonRoadCheckRequest, example="/v1/check/commonroad"),
     responses=responses_openapi(schema.CheckResponse),
     summary="Check plans against a CommonRoad scenario's predictions",
     tags=["check"],

@@ -279,3 +279,17 @@ def test_nuplan_agents_get_the_in_process_answer(client: TestClient) -> None:
     )
     assert refused.status_code == 422
     assert refused.json()["detail"][0]["loc"] == ["body", "agents", 0, "predictions", 0, "waypoints"]
+
+
+def test_every_openapi_example_is_answered(client: TestClient) -> None:
+    """The examples the /docs page shows (polycheck_server.examples) are valid bodies: each gets a 200
+    with a verdict per plan, the first plan colliding with the oncoming car."""
+    from polycheck_server.examples import EXAMPLES
+
+    doc = client.get("/openapi.json").json()
+    for route, (_, body) in EXAMPLES.items():
+        shown = doc["paths"][route]["post"]["requestBody"]["content"]["application/json"]["examples"]
+        assert shown["example"]["value"] == json.loads(json.dumps(body))
+        response = client.post(route, content=json.dumps(body), headers={"content-type": "application/json"})
+        assert response.status_code == 200, (route, response.text)
+        assert response.json()["results"][0]["collides"], route
