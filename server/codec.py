@@ -222,6 +222,14 @@ def decode(
         raise RequestValidationError([{**e, "loc": ("body", *e["loc"])} for e in errors]) from exc
 
 
+def encode_data(body: Any, media: str) -> bytes:
+    """Plain data (dicts, lists, str, int, float, bool, None; finite floats only) as JSON or msgpack bytes."""
+    if media == MSGPACK:
+        packed: bytes = msgpack.packb(body, use_bin_type=True)
+        return packed
+    return pydantic_core.to_json(body)
+
+
 def encode(model: BaseModel, media: str) -> bytes:
     """``model`` as JSON or msgpack bytes (no NaN ever reaches here: the converters send null)."""
     if media == MSGPACK:

@@ -470,12 +470,14 @@ class ResponseKeys:
 
 def check_response(
     keys: ResponseKeys, inputs: CheckInputs, result: CheckResult, timing_ms: dict[str, float]
-) -> schema.CheckResponse:
-    """Map ``result`` to the response (times are already relative to ``prediction_time``: t = 0)."""
+) -> dict[str, Any]:
+    """The ``/v1/check`` answer of ``result`` as plain data, field by field :class:`schema.CheckResponse`
+    (times are already relative to ``prediction_time``: t = 0). Built from lists, not models: on 200
+    plans this is a tenth of a millisecond, about a tenth of building the models."""
     actor_ids = result.actor_ids
     static_ids = keys.static_ids
     n_actors = inputs.n_actors
-    hits: dict[int, list[schema.Hit]] = {}
+    hits: dict[int, list[dict[str, Any]]] = {}
     if keys.detail:
         n_modes = np.zeros(max(1, n_actors), dtype=np.int64)
         n_modes[:n_actors] = keys.modes_per_actor
@@ -486,41 +488,50 @@ def check_response(
                 if m < n_modes[a]:
                     probability = None if prob is None else _finite(prob[p, a, m])
                     hits.setdefault(int(p), []).append(
-                        schema.Hit.model_construct(
-                            actor_id=actor_ids[a],
-                            mode=int(m),
-                            static_id=None,
-                            first_time=float(pm[p, a, m]),
-                            probability=probability,
-                        )
+                        {
+                            "actor_id": actor_ids[a],
+                            "mode": int(m),
+                            "static_id": None,
+                            "first_time": float(pm[p, a, m]),
+                            "probability": probability,
+                        }
                     )
         for p, s in np.argwhere(np.isfinite(result.static_first_time)):
             hits.setdefault(int(p), []).append(
-                schema.Hit.model_construct(
-                    actor_id=None,
-                    mode=None,
-                    static_id=static_ids[s],
-                    first_time=float(result.static_first_time[p, s]),
-                    probability=None,
-                )
+                {
+                    "actor_id": None,
+                    "mode": None,
+                    "static_id": static_ids[s],
+                    "first_time": float(result.static_first_time[p, s]),
+                    "probability": None,
+                }
             )
+    columns = zip(
+        keys.plan_ids,
+        result.collides.tolist(),
+        _finite_list(result.first_time),
+        result.actor.tolist(),
+        result.mode.tolist(),
+        result.static.tolist(),
+        _finite_list(result.probability),
+        _finite_list(result.clearance),
+        strict=True,
+    )
     results = []
-    for p, plan_id in enumerate(keys.plan_ids):
-        actor = int(result.actor[p])
-        mode = int(result.mode[p])
-        static = int(result.static[p])
+    for p, (plan_id, collides, first, actor, mode, static, probability, clearance) in enumerate(columns):
+        by_actor = 0 <= actor < n_actors
         results.append(
-            schema.PlanResult.model_construct(
-                plan_id=plan_id,
-                collides=bool(result.collides[p]),
-                first_time=_finite(result.first_time[p]),
-                actor_id=actor_ids[actor] if 0 <= actor < n_actors else None,
-                mode=mode if 0 <= actor < n_actors and mode >= 0 else None,
-                static_id=static_ids[static] if static >= 0 else None,
-                probability=_finite(result.probability[p]),
-                clearance=_finite(result.clearance[p]),
-                hits=hits.get(p, []) if keys.detail else None,
-            )
+            {
+                "plan_id": plan_id,
+                "collides": collides,
+                "first_time": first,
+                "actor_id": actor_ids[actor] if by_actor else None,
+                "mode": mode if by_actor and mode >= 0 else None,
+                "static_id": static_ids[static] if static >= 0 else None,
+                "probability": probability,
+                "clearance": clearance,
+                "hits": hits.get(p, []) if keys.detail else None,
+            }
         )
     warnings = list(inputs.warnings)
     if result.degenerate_heading_intervals:
@@ -528,7 +539,11 @@ def check_response(
             f"{result.degenerate_heading_intervals} intervals with an undefined actor heading were "
             "checked with the actor's circumscribed disc"
         )
-    return schema.CheckResponse.model_construct(results=results, timing_ms=timing_ms, warnings=warnings)
+    return {"results": results, "timing_ms": timing_ms, "warnings": warnings}
+
+
+def _finite_list(values: Any) -> list[float | None]:
+    return [v if math.isfinite(v) else None for v in np.asarray(values, dtype=np.float64).tolist()]
 
 
 # -- fitting -----------------------------------------------------------------------------------------------

@@ -260,12 +260,11 @@ def _answer(
         "check": 1e3 * (t3 - t2),
     }
     timing.update({f"check_{k}": float(v) for k, v in result.timing_ms.items() if k != "total"})
-    response = convert.check_response(keys, inputs, result, {})
+    response = convert.check_response(keys, inputs, result, timing)
     t4 = time.perf_counter()
     timing["respond"] = 1e3 * (t4 - t3)
     timing["total"] = 1e3 * (t4 - enqueued)
-    response.timing_ms = timing
-    return Outcome(codec.encode(response, media_out), timing, n_plans)
+    return Outcome(codec.encode_data(response, media_out), timing, n_plans)
 
 
 def fit(
