@@ -1,6 +1,6 @@
-"""Planners' own message formats on ``POST /v1/check/autoware`` and ``/v1/check/apollo``: converted by
-``polycheck.io`` into the library's objects, then checked like any ``/v1/check`` body (same options,
-answer and 4xx semantics).
+"""Planners' own message formats on ``POST /v1/check/autoware``, ``/apollo``, ``/nuplan`` and
+``/commonroad``: converted by ``polycheck.io`` into the library's objects, then checked like any
+``/v1/check`` body (same options, answer and 4xx semantics).
 
 A converter's :class:`polycheck.io.autoware.MessageError` names the message field it refuses (its
 ``where``, e.g. ``objects[0].kinematics.predicted_paths[1].path``); it becomes a 422 whose ``loc`` is that
