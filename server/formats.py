@@ -2,7 +2,7 @@
 ``/commonroad``: converted by ``polycheck.io`` into the library's objects, then checked like any
 ``/v1/check`` body (same options, answer and 4xx semantics).
 
-A converter's :class:`polycheck.io.autoware.MessageError` names the message field it refuses (its
+A converter's :class:`polycheck.io.messages.MessageError` names the message field it refuses (its
 ``where``, e.g. ``objects[0].kinematics.predicted_paths[1].path``); it becomes a 422 whose ``loc`` is that
 path under the body field that carried the message (``["body", "predicted_objects", "objects", 0, ...]``).
 """
@@ -17,8 +17,9 @@ from typing import TypeVar
 import numpy as np
 
 from polycheck.io.apollo import adc_trajectory_plans, prediction_obstacles
-from polycheck.io.autoware import MessageError, predicted_objects, trajectory_plans
+from polycheck.io.autoware import predicted_objects, trajectory_plans
 from polycheck.io.commonroad_predictions import scenario_predictions
+from polycheck.io.messages import MessageError
 from polycheck.io.nuplan import nuplan_agents
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions

@@ -24,7 +24,7 @@ import pytest
 
 from polycheck import check
 from polycheck.io.apollo import adc_trajectory_plans, prediction_obstacles, snake_keys
-from polycheck.io.autoware import MessageError
+from polycheck.io.messages import MessageError
 from polycheck.predictions import Actor, Predictions, WaypointMode
 from polycheck.shapes import Box, Polygon
 from polycheck.testing.reference import monte_carlo_probability

@@ -21,7 +21,8 @@ import pytest
 import yaml
 
 from polycheck import check
-from polycheck.io.autoware import MessageError, predicted_objects, trajectory_plans
+from polycheck.io.autoware import predicted_objects, trajectory_plans
+from polycheck.io.messages import MessageError
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Actor, Predictions, WaypointMode
 from polycheck.shapes import Box, Circle, Polygon

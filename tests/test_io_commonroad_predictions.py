@@ -14,8 +14,8 @@ import pytest
 import shapely
 
 from polycheck import EgoPlans, check
-from polycheck.io.autoware import MessageError
 from polycheck.io.commonroad_predictions import commonroad_predictions
+from polycheck.io.messages import MessageError
 
 SAMPLE = Path(__file__).resolve().parents[1] / "data" / "sample" / "commonroad" / "ngsim" / "US101"
 SET_BASED = SAMPLE / "USA_US101-1_1_S-1.xml.gz"

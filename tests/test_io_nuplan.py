@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from polycheck import EgoPlans, check
-from polycheck.io.autoware import MessageError
+from polycheck.io.messages import MessageError
 from polycheck.io.nuplan import nuplan_agents
 from polycheck.predictions import Actor, Predictions, WaypointMode
 from polycheck.shapes import Box

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from polycheck._typing import NDArrayFloat
-from polycheck.io.autoware import MessageError, load_message, waypoint_plans
+from polycheck.io.messages import MessageError, load_message, waypoint_plans
 from polycheck.plans import EgoPlans
 from polycheck.predictions import SCALE_MIN, Actor, Predictions, WaypointMode
 from polycheck.shapes import Box, Polygon, Shape

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from polycheck._typing import NDArrayFloat
-from polycheck.io.autoware import MessageError
+from polycheck.io.messages import MessageError
 from polycheck.predictions import Actor, Predictions, WaypointMode
 from polycheck.shapes import Box, Circle, Compound, Polygon, Shape
 from polycheck.static import convex_pieces

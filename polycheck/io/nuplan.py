@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from polycheck.io.autoware import MessageError
+from polycheck.io.messages import MessageError
 from polycheck.predictions import Actor, Predictions, WaypointMode
 from polycheck.shapes import Box
 
