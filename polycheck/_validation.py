@@ -106,7 +106,7 @@ def as_scalar(name: str, value: object) -> float:
         else:
             raise TypeError(f"{name}: expected a real number, got {type(value).__name__}")
     try:
-        result = float(value)  # type: ignore[arg-type]
+        result = float(value)  # type: ignore[arg-type, unused-ignore]  # needed by older mypy versions
     except OverflowError:  # an int beyond float range (10**400)
         raise ValueError(f"{name}: an integer beyond the float range, expected a finite number") from None
     if not math.isfinite(result):  # math, not numpy: this runs per box and per scalar argument
