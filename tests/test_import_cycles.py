@@ -1,4 +1,4 @@
-"""No import cycle in ``polycheck/`` or ``server/``, imports inside functions included.
+"""No import cycle in ``polycheck/``, ``server/`` or ``batch/``, imports inside functions included.
 
 A cycle hidden by a function-level import still means two modules that cannot be read apart; the
 checking package and the service depend in one direction only.
@@ -12,7 +12,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = {"polycheck": ROOT / "polycheck", "polycheck_server": ROOT / "server"}
+PACKAGES = {
+    "polycheck": ROOT / "polycheck",
+    "polycheck_server": ROOT / "server",
+    "polycheck_batch": ROOT / "batch",
+}
 
 
 def _modules() -> dict[str, Path]:

@@ -1,0 +1,96 @@
+"""``polycheck batch --engine ray`` on a local 2-CPU cluster: the local engine's and in-process ``check``'s
+verdicts; a worker killed mid-run is retried by Ray and every request is still accounted for."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from batch_support import assert_rows_match, json_lines, read_errors, read_rows, write_requests
+
+from polycheck.cli import main
+
+pytestmark = pytest.mark.usefixtures("ray_cluster")
+
+
+def summary(out: Path) -> dict[str, Any]:
+    data: dict[str, Any] = json.loads((out / "summary.json").read_text())
+    return data
+
+
+@pytest.fixture(scope="module")
+def request_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, list[dict[str, Any]]]]:
+    folder = tmp_path_factory.mktemp("requests")
+    expected = write_requests(folder, 12)
+    expected |= json_lines(folder / "more.jsonl", 4)
+    return folder, expected
+
+
+def test_ray_rows_equal_local_and_in_process(
+    request_dir: tuple[Path, dict[str, Any]], tmp_path: Path
+) -> None:
+    folder, expected = request_dir
+    ray_out, local_out = tmp_path / "ray", tmp_path / "local"
+    args = ["batch", "--no-progress", "--input", str(folder), "--shard-size", "3"]
+    assert main([*args, "--out", str(ray_out), "--engine", "ray"]) == 0
+    assert main([*args, "--out", str(local_out)]) == 0
+    assert_rows_match(read_rows(ray_out), expected)
+    key = lambda r: (r["request_id"], r["plan_id"])  # noqa: E731
+    assert sorted(read_rows(ray_out), key=key) == sorted(read_rows(local_out), key=key)
+    s = summary(ray_out)
+    assert (s["inputs"], s["results"], s["errors"], s["workers"]) == (16, 16, 0, 2)
+    assert s["engine"] == "ray" and s["shards_run"] == 5
+    # resumed: nothing to do
+    assert main([*args, "--out", str(ray_out), "--engine", "ray"]) == 0
+    assert summary(ray_out)["shards_skipped"] == 5 and summary(ray_out)["shards_run"] == 0
+
+
+def _shard_workers() -> list[int]:
+    """PIDs of Ray workers running a shard now (Ray titles a busy worker ``ray::run_shard``)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                cmdline = Path(f"/proc/{entry}/cmdline").read_bytes()
+            except OSError:
+                continue
+            if cmdline.startswith(b"ray::run_shard"):
+                pids.append(int(entry))
+    return pids
+
+
+def test_killed_worker_is_retried_and_nothing_is_lost(
+    request_dir: tuple[Path, dict[str, Any]], tmp_path: Path
+) -> None:
+    folder, expected = request_dir
+    out = tmp_path / "run"
+    killed: list[int] = []
+
+    def kill_one() -> None:  # the first worker seen running a shard, once
+        deadline = time.monotonic() + 120
+        while not killed and time.monotonic() < deadline:
+            for pid in _shard_workers():
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+                break
+            time.sleep(0.005)
+
+    killer = threading.Thread(target=kill_one)
+    killer.start()
+    args = ["batch", "--no-progress", "--input", str(folder), "--shard-size", "2", "--out", str(out)]
+    rc = main([*args, "--engine", "ray", "--max-retries", "3"])
+    killer.join()
+    assert killed, "no worker was seen running a shard"
+    assert rc == 0
+    s = summary(out)
+    assert s["retries"] >= 1
+    assert s["inputs"] == s["results"] == 16 and s["errors"] == 0
+    assert not read_errors(out)
+    assert_rows_match(read_rows(out), expected)
+    assert not list(out.rglob(".*.tmp-*"))
