@@ -20,6 +20,7 @@ from polycheck.checking.result import CheckResult
 from polycheck.deadline import Deadline, flag_of
 from polycheck.errors import ArgumentError
 from polycheck.kernels._layout import SMC
+from polycheck.kernels.work import Instants, Options, Probability, Slabs, Verdicts
 from polycheck.plans import EgoPlans
 from polycheck.predictions import Predictions
 from polycheck.scene import Scene, build_scene, plan_groups
@@ -172,13 +173,17 @@ def _run(
 
     n_plans, n_actors, n_static, n_modes = scene.n_plans, scene.n_actors, scene.n_static, scene.n_modes
     n_all = n_actors + n_static
-    first = np.full(n_plans, np.inf)
-    first_actor = np.full(n_plans, -1, dtype=np.int64)
-    first_mode = np.full(n_plans, -1, dtype=np.int64)
-    pair_first = np.full((n_plans, max(n_all, 0)), np.inf)
-    mode_first = np.full((n_plans, n_all, n_modes) if detail else (1, 1, 1), np.inf)
-    degenerate = np.zeros(n_plans, dtype=np.int64)
-    clear = np.full(n_plans, np.nan)
+    out = Verdicts.empty(n_plans, n_all, n_modes, detail)
+    opts = Options.of(
+        n_modes,
+        margin,
+        tol=tol,
+        pairs=pairs,
+        detail=detail,
+        clearance=clearance,
+        cap=cap,
+        floor=PROBABILITY_FLOOR,
+    )
     slot_prob = np.zeros((n_plans, n_all * n_modes) if mode_prob is not None else (1, 1))
     integrals = np.zeros(n_plans, dtype=np.int64)
     total_degenerate = 0
@@ -204,166 +209,43 @@ def _run(
             numba.set_num_threads(n_threads)
         try:
             t0 = _time.perf_counter()
-            from polycheck.kernels.motion import BOUND_SIZE
-
             n_slots = n_all * n_modes
             degenerate_bounds = 0
             if instants is None or mode_prob is not None:
-                # the slab bounds: a discrete check without probability never reads them
-                ebound = np.zeros((n_plans, n_slabs, BOUND_SIZE))
-                eaabb = np.zeros((n_plans, n_slabs, 4))
-                sbound = np.zeros((n_slots, n_slabs, BOUND_SIZE))
-                saabb = np.zeros((n_slots, n_slabs, 4))
-                srect = np.zeros((n_slots, n_slabs, 4))
-                srate = np.zeros((n_slots, n_slabs))
-                svalid = np.zeros((n_slots, n_slabs), dtype=np.bool_)
-                evalid = np.zeros((n_plans, n_slabs), dtype=np.bool_)
-                edone = np.zeros((n_plans, n_slabs), dtype=np.bool_)
-                # shared conversion matrices for the slots on the prediction's own horizon (most of them)
+                slabs = Slabs.zeros(edges, n_plans, n_slots)
+                # the slab bounds (a discrete check without probability never reads them), with the
+                # conversion matrices shared by the slots on the prediction's own horizon (most of them)
                 mats = _slab_matrices(edges, scene.poly_horizon, scene.arrays[SMC].shape[1] // 10)
                 if (clearance and instants is None) or mode_prob is not None:
                     # clearance and probability read every bound: compute them all
                     bounds = bk.slab_bounds_parallel if parallel else bk.slab_bounds_serial
-                    degenerate_bounds = bounds(
-                        scene.arrays,
-                        edges,
-                        margin,
-                        mats,
-                        scene.poly_horizon,
-                        ebound,
-                        eaabb,
-                        sbound,
-                        saabb,
-                        srect,
-                        srate,
-                        svalid,
-                        evalid,
-                    )
-                    edone[:] = True
+                    degenerate_bounds = bounds(scene.arrays, slabs, margin, mats, scene.poly_horizon)
+                    slabs.edone[:] = True
                 else:
                     # the contact search alone: cheap boxes, full bounds only where a plan group reaches
                     needed = np.zeros((n_slots, n_slabs), dtype=np.bool_)
                     lazy = bk.lazy_bounds_parallel if parallel else bk.lazy_bounds_serial
-                    degenerate_bounds = lazy(
-                        scene.arrays,
-                        edges,
-                        margin,
-                        mats,
-                        scene.poly_horizon,
-                        groups,
-                        order,
-                        eaabb,
-                        evalid,
-                        sbound,
-                        saabb,
-                        srect,
-                        srate,
-                        svalid,
-                        needed,
-                    )
+                    args = (scene.arrays, slabs, margin, mats, scene.poly_horizon, groups, order, needed)
+                    degenerate_bounds = lazy(*args)
                 timing["bounds"] = 1e3 * (_time.perf_counter() - t0)
             if instants is None:
                 total_degenerate += degenerate_bounds
                 t1 = _time.perf_counter()
                 kernel = ct.contact_parallel if parallel else ct.contact_serial
-                kernel(
-                    scene.arrays,
-                    edges,
-                    groups,
-                    order,
-                    n_modes,
-                    margin,
-                    tol,
-                    tol * 2.0**-20,
-                    pairs,
-                    detail,
-                    ebound,
-                    eaabb,
-                    sbound,
-                    saabb,
-                    srect,
-                    srate,
-                    svalid,
-                    evalid,
-                    edone,
-                    first,
-                    first_actor,
-                    first_mode,
-                    pair_first,
-                    mode_first,
-                    degenerate,
-                    stop,
-                )
+                kernel(scene.arrays, groups, order, opts, slabs, out, stop)
                 timing["kernel"] = 1e3 * (_time.perf_counter() - t1)
                 if clearance:
                     t2 = _time.perf_counter()
                     ck = ck_.clearance_parallel if parallel else ck_.clearance_serial
-                    ck(
-                        scene.arrays,
-                        edges,
-                        groups,
-                        order,
-                        margin,
-                        cap,
-                        first,
-                        ebound,
-                        eaabb,
-                        sbound,
-                        saabb,
-                        srect,
-                        srate,
-                        svalid,
-                        evalid,
-                        clear,
-                        stop,
-                    )
+                    ck(scene.arrays, groups, order, opts, slabs, out, stop)
                     timing["clearance"] = 1e3 * (_time.perf_counter() - t2)
             else:
                 from polycheck.kernels import discrete
 
-                n_t = instants.shape[0]
-                n_chunks = max(1, -(-n_t // discrete.CHUNK))
-                n_slots = n_all * n_modes
-                # the kernel writes every entry it reads of these (poses and flags where the mover is
-                # active, every chunk box), except the confidence rectangles: zero unless confident
-                epose = np.empty((n_plans, n_t, 4))
-                eok = np.empty((n_plans, n_t), dtype=np.bool_)
-                chunk_eaabb = np.empty((n_plans, n_chunks, 4))
-                spose = np.empty((n_slots, n_t, 4))
-                sok = np.empty((n_slots, n_t), dtype=np.bool_)
-                sdefined = np.empty((n_slots, n_t), dtype=np.bool_)
-                chunk_srect = np.zeros((n_slots, n_t, 2))
-                chunk_saabb = np.empty((n_slots, n_chunks, 4))
+                inst = Instants.empty(instants, n_plans, n_slots, discrete.CHUNK)
                 kernel_d = discrete.discrete_parallel if parallel else discrete.discrete_serial
                 t0 = _time.perf_counter()
-                kernel_d(
-                    scene.arrays,
-                    np.ascontiguousarray(instants),
-                    groups,
-                    order,
-                    n_modes,
-                    margin,
-                    pairs,
-                    detail,
-                    clearance,
-                    cap,
-                    epose,
-                    eok,
-                    chunk_eaabb,
-                    spose,
-                    sok,
-                    sdefined,
-                    chunk_srect,
-                    chunk_saabb,
-                    first,
-                    first_actor,
-                    first_mode,
-                    pair_first,
-                    mode_first,
-                    degenerate,
-                    clear,
-                    stop,
-                )
+                kernel_d(scene.arrays, groups, order, opts, inst, out, stop)
                 timing["kernel"] = 1e3 * (_time.perf_counter() - t0)
             if mode_prob is not None:
                 from polycheck.kernels import probability as pk
@@ -371,41 +253,25 @@ def _run(
                 t3 = _time.perf_counter()
                 if instants is None:  # a dt grid; the contact instants are added per pair
                     grid = np.arange(0.0, horizon + 1e-9, dt)
-                    contact = pair_first.copy()
+                    contact = out.pair_first.copy()
                 else:
                     grid = np.ascontiguousarray(instants)
                     contact = np.full((n_plans, n_all), np.inf)
                 grid_lo = np.searchsorted(grid, edges[:-1], side="left").astype(np.int64)
                 grid_hi = np.searchsorted(grid, edges[1:], side="left").astype(np.int64)
                 grid_hi[-1] = np.searchsorted(grid, edges[-1], side="right")
-                smax = np.ones((n_slots, n_slabs))
-                kernel_p = pk.probability_parallel if parallel else pk.probability_serial
-                kernel_p(
-                    scene.arrays,
-                    groups,
-                    order,
-                    edges,
-                    grid,
-                    grid_lo,
-                    grid_hi,
-                    margin,
-                    PROBABILITY_FLOOR,
-                    contact,
-                    sbound,
-                    svalid,
-                    evalid,
-                    eaabb,
-                    smax,
-                    slot_prob,
-                    integrals,
-                    stop,
+                prob = Probability(
+                    grid, grid_lo, grid_hi, contact, np.ones((n_slots, n_slabs)), slot_prob, integrals
                 )
+                kernel_p = pk.probability_parallel if parallel else pk.probability_serial
+                kernel_p(scene.arrays, groups, order, opts, slabs, prob, stop)
                 timing["probability"] = 1e3 * (_time.perf_counter() - t3)
         finally:
             if parallel:
                 numba.set_num_threads(previous)
     elif clearance:
-        clear[:] = np.inf
+        out.clear[:] = np.inf
+    first, first_actor, first_mode, pair_first, mode_first, degenerate, clear = out
     total_degenerate += int(degenerate.sum())
     if not clearance:
         clear[:] = np.nan

@@ -23,11 +23,13 @@ from polycheck.kernels._layout import (
     AHULL_R,
     ARHO,
     ECORE,
+    EEND,
     EMC,
     EMF,
     EMI,
     EMW,
     ERHO,
+    ESTART,
     HASCONF,
     KAPPA,
     LSC,
@@ -35,10 +37,12 @@ from polycheck.kernels._layout import (
     PRAD,
     PSTART,
     SACT,
+    SEND,
     SMC,
     SMF,
     SMI,
     SMW,
+    SSTART,
     VERTS,
     VSTART,
     WSC,
@@ -349,6 +353,33 @@ def pair_speed(be: NDArrayFloat, bs: NDArrayFloat, rho_e: float, rho_s: float, r
 @njit(cache=True, nogil=True, inline="always")
 def aabb_overlap(a: NDArrayFloat, b: NDArrayFloat) -> bool:
     return a[0] <= b[1] and b[0] <= a[1] and a[2] <= b[3] and b[2] <= a[3]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def plan_arrays(scene):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """The plans' entries of the scene: ``(mi, mf, mc, mw, core, rho, start, end)`` (see ``_layout``)."""
+    return (
+        scene[EMI],
+        scene[EMF],
+        scene[EMC],
+        scene[EMW],
+        scene[ECORE],
+        scene[ERHO],
+        scene[ESTART],
+        scene[EEND],
+    )
+
+
+@njit(cache=True, nogil=True, inline="always")
+def slot_arrays(scene):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """The actor slots' entries: ``(mi, mf, mc, mw, act, start, end)``."""
+    return scene[SMI], scene[SMF], scene[SMC], scene[SMW], scene[SACT], scene[SSTART], scene[SEND]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def hull_arrays(scene):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """The actors' shape entries: ``(hull, hull_n, hull_r, crho, box)``."""
+    return scene[AHULL], scene[AHULL_N], scene[AHULL_R], scene[ACRHO], scene[ABOX]
 
 
 @njit(cache=True, nogil=True)

@@ -413,20 +413,17 @@ BOUND_CHUNK = 32
 
 
 @njit(cache=True, nogil=True)
-def slab_bounds_serial(
-    scene, edges, margin, mats, horizon, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid
-):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Per mover and slab: bounds, swept AABBs, confidence rectangles; returns undefined-heading count."""
-    _plan_slab_bounds(scene, 0, scene[ECORE].shape[0], edges, margin, ebound, eaabb, evalid)
-    return _slot_slab_bounds(
-        scene, 0, scene[SACT].shape[0], edges, margin, mats, horizon, sbound, saabb, srect, srate, svalid
-    )
+def slab_bounds_serial(scene, slabs, margin, mats, horizon):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Every mover's bound, swept box and confidence rectangle per slab, written into ``slabs``
+    (:class:`polycheck.kernels.work.Slabs`, but ``edone``); returns the undefined-heading count.
+
+    ``mats``: :func:`polycheck.kernels.motion.bernstein_matrices` of the slabs on ``horizon`` (s)."""
+    _plan_bounds(scene, slabs, margin, 0, scene[ECORE].shape[0])
+    return _slot_bounds(scene, slabs, margin, mats, horizon, 0, scene[SACT].shape[0])
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def slab_bounds_parallel(
-    scene, edges, margin, mats, horizon, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid
-):  # type: ignore[no-untyped-def]  # pragma: no cover
+def slab_bounds_parallel(scene, slabs, margin, mats, horizon):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Parallel twin of :func:`slab_bounds_serial` (prange over chunks of movers)."""
     n_plans = scene[ECORE].shape[0]
     n_slots = scene[SACT].shape[0]
@@ -437,84 +434,54 @@ def slab_bounds_parallel(
     for q in prange(n_pc + n_sc):
         c = spread[q]
         if c < n_pc:
-            _plan_slab_bounds(
-                scene,
-                c * BOUND_CHUNK,
-                min(n_plans, (c + 1) * BOUND_CHUNK),
-                edges,
-                margin,
-                ebound,
-                eaabb,
-                evalid,
-            )
+            _plan_bounds(scene, slabs, margin, c * BOUND_CHUNK, min(n_plans, (c + 1) * BOUND_CHUNK))
         else:
             i = c - n_pc
-            counts[c] = _slot_slab_bounds(
-                scene,
-                i * BOUND_CHUNK,
-                min(n_slots, (i + 1) * BOUND_CHUNK),
-                edges,
-                margin,
-                mats,
-                horizon,
-                sbound,
-                saabb,
-                srect,
-                srate,
-                svalid,
-            )
+            j0, j1 = i * BOUND_CHUNK, min(n_slots, (i + 1) * BOUND_CHUNK)
+            counts[c] = _slot_bounds(scene, slabs, margin, mats, horizon, j0, j1)
     return counts.sum()
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _plan_bounds(scene, slabs, margin, p0, p1):  # type: ignore[no-untyped-def]  # pragma: no cover
+    _plan_slab_bounds(scene, p0, p1, slabs.edges, margin, slabs.ebound, slabs.eaabb, slabs.evalid)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _slot_bounds(scene, slabs, margin, mats, horizon, j0, j1):  # type: ignore[no-untyped-def]  # pragma: no cover
+    e, sb, sa, sr, rate, sv = slabs.edges, slabs.sbound, slabs.saabb, slabs.srect, slabs.srate, slabs.svalid
+    return _slot_slab_bounds(scene, j0, j1, e, margin, mats, horizon, sb, sa, sr, rate, sv)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _cheap_boxes(scene, slabs, margin, mats, horizon, j0, j1):  # type: ignore[no-untyped-def]  # pragma: no cover
+    e, sa, sr, rate, sv = slabs.edges, slabs.saabb, slabs.srect, slabs.srate, slabs.svalid
+    _cheap_slot_boxes(scene, j0, j1, e, margin, mats, horizon, sa, sr, rate, sv)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _mark(groups, order, g, slabs, swhole, needed):  # type: ignore[no-untyped-def]  # pragma: no cover
+    e, ea, ev, sa, sv = slabs.edges, slabs.eaabb, slabs.evalid, slabs.saabb, slabs.svalid
+    _mark_group(groups, order, g, e, ea, ev, sa, sv, swhole, needed)
+
+
 @njit(cache=True, nogil=True)
-def lazy_bounds_serial(
-    scene,
-    edges,
-    margin,
-    mats,
-    horizon,
-    groups,
-    order,
-    eaabb,
-    evalid,
-    sbound,
-    saabb,
-    srect,
-    srate,
-    svalid,
-    needed,
-):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """Cheap swept boxes of every mover, then full bounds of the slot-slabs some plan group reaches;
-    returns the undefined-heading count. Plan bounds are left to the contact search."""
-    _cheap_plan_boxes(scene, 0, scene[ECORE].shape[0], edges, margin, eaabb, evalid)
-    _cheap_slot_boxes(
-        scene, 0, scene[SACT].shape[0], edges, margin, mats, horizon, saabb, srect, srate, svalid
-    )
-    swhole = np.empty((saabb.shape[0], 4))
-    slot_whole_boxes(saabb, svalid, swhole)
+def lazy_bounds_serial(scene, slabs, margin, mats, horizon, groups, order, needed):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Cheap swept boxes of every mover, then full bounds of the slot-slabs some plan group reaches
+    (``needed``, ``(N, K)`` bool, marked here); returns the undefined-heading count. Plan bounds are left
+    to the contact search (``slabs.edone``)."""
+    _cheap_plan_boxes(scene, 0, scene[ECORE].shape[0], slabs.edges, margin, slabs.eaabb, slabs.evalid)
+    _cheap_boxes(scene, slabs, margin, mats, horizon, 0, scene[SACT].shape[0])
+    swhole = np.empty((slabs.saabb.shape[0], 4))
+    slot_whole_boxes(slabs.saabb, slabs.svalid, swhole)
     for g in range(groups.shape[0] - 1):
-        _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, swhole, needed)
-    return _needed_slot_bounds(scene, 0, scene[SACT].shape[0], edges, mats, horizon, needed, sbound)
+        _mark(groups, order, g, slabs, swhole, needed)
+    n_slots = scene[SACT].shape[0]
+    return _needed_slot_bounds(scene, 0, n_slots, slabs.edges, mats, horizon, needed, slabs.sbound)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def lazy_bounds_parallel(
-    scene,
-    edges,
-    margin,
-    mats,
-    horizon,
-    groups,
-    order,
-    eaabb,
-    evalid,
-    sbound,
-    saabb,
-    srect,
-    srate,
-    svalid,
-    needed,
-):  # type: ignore[no-untyped-def]  # pragma: no cover
+def lazy_bounds_parallel(scene, slabs, margin, mats, horizon, groups, order, needed):  # type: ignore[no-untyped-def]  # pragma: no cover
     """Parallel twin of :func:`lazy_bounds_serial`."""
     n_plans = scene[ECORE].shape[0]
     n_slots = scene[SACT].shape[0]
@@ -524,34 +491,22 @@ def lazy_bounds_parallel(
     for q in prange(n_pc + n_sc):
         c = spread[q]
         if c < n_pc:
-            _cheap_plan_boxes(
-                scene, c * BOUND_CHUNK, min(n_plans, (c + 1) * BOUND_CHUNK), edges, margin, eaabb, evalid
-            )
+            p0, p1 = c * BOUND_CHUNK, min(n_plans, (c + 1) * BOUND_CHUNK)
+            _cheap_plan_boxes(scene, p0, p1, slabs.edges, margin, slabs.eaabb, slabs.evalid)
         else:
             i = c - n_pc
-            _cheap_slot_boxes(
-                scene,
-                i * BOUND_CHUNK,
-                min(n_slots, (i + 1) * BOUND_CHUNK),
-                edges,
-                margin,
-                mats,
-                horizon,
-                saabb,
-                srect,
-                srate,
-                svalid,
+            _cheap_boxes(
+                scene, slabs, margin, mats, horizon, i * BOUND_CHUNK, min(n_slots, (i + 1) * BOUND_CHUNK)
             )
     # marking writes only True: concurrent groups cannot conflict
-    swhole = np.empty((saabb.shape[0], 4))
-    slot_whole_boxes(saabb, svalid, swhole)
+    swhole = np.empty((slabs.saabb.shape[0], 4))
+    slot_whole_boxes(slabs.saabb, slabs.svalid, swhole)
     for g in prange(groups.shape[0] - 1):
-        _mark_group(groups, order, g, edges, eaabb, evalid, saabb, svalid, swhole, needed)
+        _mark(groups, order, g, slabs, swhole, needed)
     counts = np.zeros(n_sc, dtype=np.int64)
     spread_slots = spread_order(n_sc)
     for q in prange(n_sc):
         c = spread_slots[q]
-        counts[c] = _needed_slot_bounds(
-            scene, c * BOUND_CHUNK, min(n_slots, (c + 1) * BOUND_CHUNK), edges, mats, horizon, needed, sbound
-        )
+        j0, j1 = c * BOUND_CHUNK, min(n_slots, (c + 1) * BOUND_CHUNK)
+        counts[c] = _needed_slot_bounds(scene, j0, j1, slabs.edges, mats, horizon, needed, slabs.sbound)
     return counts.sum()

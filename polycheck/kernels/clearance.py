@@ -15,32 +15,15 @@ from polycheck.kernels._common import (
     STACK,
     buffers,
     clearance_at,
+    hull_arrays,
     interval_gap,
     pair_speed,
+    plan_arrays,
+    slot_arrays,
     width,
 )
 from polycheck.kernels._layout import (
-    ABOX,
-    ACRHO,
-    AHULL,
-    AHULL_N,
-    AHULL_R,
-    ECORE,
-    EEND,
-    EMC,
-    EMF,
-    EMI,
-    EMW,
-    ERHO,
-    ESTART,
     KAPPA,
-    SACT,
-    SEND,
-    SMC,
-    SMF,
-    SMI,
-    SMW,
-    SSTART,
 )
 from polycheck.kernels.geometry import (
     box_distance,
@@ -95,57 +78,19 @@ def _box_clearance(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
 
 
 @njit(cache=True, nogil=True)
-def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    g,
-    edges,
-    groups,
-    order,
-    margin,
-    cap,
-    first,
-    ebound,
-    eaabb,
-    sbound,
-    saabb,
-    srect,
-    srate,
-    svalid,
-    evalid,
-    clear,
-):
+def _clearance_group(scene, g, groups, order, opts, slabs, out):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Minimum clearance over the checked interval per plan of group g, to 1 cm, below ``cap``.
 
     Branch and bound over time per (plan, slot): an interval's lower bound is the larger of the
     swept-region separation and ``c(mid) - V w / 2`` (clearance cannot shrink faster than the relative
     speed bound V); the upper bound is the best exact clearance found so far. Plans with a contact get 0.
     """
-    emi, emf, emc, emw, ecore, erho, estart, eend = (
-        scene[EMI],
-        scene[EMF],
-        scene[EMC],
-        scene[EMW],
-        scene[ECORE],
-        scene[ERHO],
-        scene[ESTART],
-        scene[EEND],
-    )
-    smi, smf, smc, smw, sact, sstart, send = (
-        scene[SMI],
-        scene[SMF],
-        scene[SMC],
-        scene[SMW],
-        scene[SACT],
-        scene[SSTART],
-        scene[SEND],
-    )
-    ahull, ahull_n, ahull_r, acrho, abox = (
-        scene[AHULL],
-        scene[AHULL_N],
-        scene[AHULL_R],
-        scene[ACRHO],
-        scene[ABOX],
-    )
+    margin, cap = opts.margin, opts.cap
+    edges, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, _ = slabs
+    first, clear = out.first, out.clear
+    emi, emf, emc, emw, ecore, erho, estart, eend = plan_arrays(scene)
+    smi, smf, smc, smw, sact, sstart, send = slot_arrays(scene)
+    ahull, ahull_n, ahull_r, acrho, abox = hull_arrays(scene)
     plain = scene[KAPPA] == 0.0 and margin == 0.0
     n_slabs = edges.shape[0] - 1
     n_slots = sact.shape[0]
@@ -294,90 +239,17 @@ def _clearance_group(  # type: ignore[no-untyped-def]  # pragma: no cover - comp
 
 
 @njit(cache=True, nogil=True)
-def clearance_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    edges,
-    groups,
-    order,
-    margin,
-    cap,
-    first,
-    ebound,
-    eaabb,
-    sbound,
-    saabb,
-    srect,
-    srate,
-    svalid,
-    evalid,
-    clear,
-    stop,
-):
-    """Continuous clearance per plan, serial."""
+def clearance_serial(scene, groups, order, opts, slabs, out, stop):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Continuous clearance per plan, serial: reads ``out.first`` (plans in contact get 0), writes
+    ``out.clear``; the arguments as :func:`polycheck.kernels.contact.contact_serial` takes them."""
     for g in range(groups.shape[0] - 1):
-        if stop[0] != 0:  # the deadline passed or the work was cancelled
-            break
-        _clearance_group(
-            scene,
-            g,
-            edges,
-            groups,
-            order,
-            margin,
-            cap,
-            first,
-            ebound,
-            eaabb,
-            sbound,
-            saabb,
-            srect,
-            srate,
-            svalid,
-            evalid,
-            clear,
-        )
+        if stop[0] == 0:  # else the deadline passed or the work was cancelled
+            _clearance_group(scene, g, groups, order, opts, slabs, out)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def clearance_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    edges,
-    groups,
-    order,
-    margin,
-    cap,
-    first,
-    ebound,
-    eaabb,
-    sbound,
-    saabb,
-    srect,
-    srate,
-    svalid,
-    evalid,
-    clear,
-    stop,
-):
+def clearance_parallel(scene, groups, order, opts, slabs, out, stop):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Parallel twin of :func:`clearance_serial`."""
     for g in prange(groups.shape[0] - 1):
-        if stop[0] != 0:  # the deadline passed or the work was cancelled
-            continue
-        _clearance_group(
-            scene,
-            g,
-            edges,
-            groups,
-            order,
-            margin,
-            cap,
-            first,
-            ebound,
-            eaabb,
-            sbound,
-            saabb,
-            srect,
-            srate,
-            svalid,
-            evalid,
-            clear,
-        )
+        if stop[0] == 0:
+            _clearance_group(scene, g, groups, order, opts, slabs, out)

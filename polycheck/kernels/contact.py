@@ -17,36 +17,32 @@ from polycheck.kernels._common import (
     clearance_at,
     conf_rect,
     grow_by_rect,
+    hull_arrays,
     interval_gap,
     pair_speed,
+    plan_arrays,
+    slot_arrays,
     width,
 )
 from polycheck.kernels._layout import (
     ABOX,
     ACRHO,
-    AHULL,
-    AHULL_N,
-    AHULL_R,
     ARHO,
     ECORE,
-    EEND,
     EMC,
     EMF,
     EMI,
     EMW,
     ERHO,
-    ESTART,
     HASCONF,
     KAPPA,
     PRAD,
     PSTART,
     SACT,
-    SEND,
     SMC,
     SMF,
     SMI,
     SMW,
-    SSTART,
     VERTS,
     VSTART,
 )
@@ -424,65 +420,24 @@ def _first_contact(
 
 
 @njit(cache=True, nogil=True)
-def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    g,
-    edges,
-    groups,
-    order,
-    n_modes,
-    margin,
-    tol,
-    tol_min,
-    pairs,
-    detail,
-    ebound,
-    eaabb,
-    sbound,
-    saabb,
-    srect,
-    srate,
-    svalid,
-    evalid,
-    edone,
-    first,
-    first_actor,
-    first_mode,
-    pair_first,
-    mode_first,
-    degenerate,
-    swhole,
-):
+def _contact_group(scene, g, groups, order, opts, slabs, out, swhole):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Earliest contacts of the plans of group g (slab by slab, earliest first).
 
     ``eaabb``/``saabb`` may be the cheap boxes; ``sbound`` must hold the full bound of every slot-slab
     that reaches the group's box; plan bounds are computed here on first use (``edone``)."""
-    emi, emf, emc, emw, ecore, erho, estart, eend = (
-        scene[EMI],
-        scene[EMF],
-        scene[EMC],
-        scene[EMW],
-        scene[ECORE],
-        scene[ERHO],
-        scene[ESTART],
-        scene[EEND],
+    n_modes, margin, tol, tol_min, pairs, detail = (
+        opts.n_modes,
+        opts.margin,
+        opts.tol,
+        opts.tol_min,
+        opts.pairs,
+        opts.detail,
     )
-    smi, smf, smc, smw, sact, sstart, send = (
-        scene[SMI],
-        scene[SMF],
-        scene[SMC],
-        scene[SMW],
-        scene[SACT],
-        scene[SSTART],
-        scene[SEND],
-    )
-    ahull, ahull_n, ahull_r, acrho, abox = (
-        scene[AHULL],
-        scene[AHULL_N],
-        scene[AHULL_R],
-        scene[ACRHO],
-        scene[ABOX],
-    )
+    edges, ebound, eaabb, sbound, saabb, srect, srate, svalid, evalid, edone = slabs
+    first, first_actor, first_mode, pair_first, mode_first, degenerate, _ = out
+    emi, emf, emc, emw, ecore, erho, estart, eend = plan_arrays(scene)
+    smi, smf, smc, smw, sact, sstart, send = slot_arrays(scene)
+    ahull, ahull_n, ahull_r, acrho, abox = hull_arrays(scene)
     plain = scene[KAPPA] == 0.0 and margin == 0.0
     n_slabs = edges.shape[0] - 1
     n_slots = sact.shape[0]
@@ -617,132 +572,24 @@ def _contact_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compil
 
 
 @njit(cache=True, nogil=True)
-def contact_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    edges,
-    groups,
-    order,
-    n_modes,
-    margin,
-    tol,
-    tol_min,
-    pairs,
-    detail,
-    ebound,
-    eaabb,
-    sbound,
-    saabb,
-    srect,
-    srate,
-    svalid,
-    evalid,
-    edone,
-    first,
-    first_actor,
-    first_mode,
-    pair_first,
-    mode_first,
-    degenerate,
-    stop,
-):
-    """Certified continuous contact search (see :func:`polycheck.checking.check`), serial."""
-    swhole = np.empty((saabb.shape[0], 4))
-    slot_whole_boxes(saabb, svalid, swhole)
+def contact_serial(scene, groups, order, opts, slabs, out, stop):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Certified continuous contact search (see :func:`polycheck.checking.check`), serial.
+
+    ``groups``/``order``: plan groups (:func:`polycheck.scene.plan_groups`); ``opts``, ``slabs``, ``out``:
+    :class:`polycheck.kernels.work.Options`, ``Slabs``, ``Verdicts`` (written); ``stop``: ``(1,)`` int64,
+    non-zero stops the search between groups."""
+    swhole = np.empty((slabs.saabb.shape[0], 4))
+    slot_whole_boxes(slabs.saabb, slabs.svalid, swhole)
     for g in range(groups.shape[0] - 1):
-        if stop[0] != 0:  # the deadline passed or the work was cancelled
-            break
-        _contact_group(
-            scene,
-            g,
-            edges,
-            groups,
-            order,
-            n_modes,
-            margin,
-            tol,
-            tol_min,
-            pairs,
-            detail,
-            ebound,
-            eaabb,
-            sbound,
-            saabb,
-            srect,
-            srate,
-            svalid,
-            evalid,
-            edone,
-            first,
-            first_actor,
-            first_mode,
-            pair_first,
-            mode_first,
-            degenerate,
-            swhole,
-        )
+        if stop[0] == 0:  # else the deadline passed or the work was cancelled
+            _contact_group(scene, g, groups, order, opts, slabs, out, swhole)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def contact_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    edges,
-    groups,
-    order,
-    n_modes,
-    margin,
-    tol,
-    tol_min,
-    pairs,
-    detail,
-    ebound,
-    eaabb,
-    sbound,
-    saabb,
-    srect,
-    srate,
-    svalid,
-    evalid,
-    edone,
-    first,
-    first_actor,
-    first_mode,
-    pair_first,
-    mode_first,
-    degenerate,
-    stop,
-):
+def contact_parallel(scene, groups, order, opts, slabs, out, stop):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Parallel twin of :func:`contact_serial` (prange over plan groups)."""
-    swhole = np.empty((saabb.shape[0], 4))
-    slot_whole_boxes(saabb, svalid, swhole)
+    swhole = np.empty((slabs.saabb.shape[0], 4))
+    slot_whole_boxes(slabs.saabb, slabs.svalid, swhole)
     for g in prange(groups.shape[0] - 1):
-        if stop[0] != 0:  # the deadline passed or the work was cancelled
-            continue
-        _contact_group(
-            scene,
-            g,
-            edges,
-            groups,
-            order,
-            n_modes,
-            margin,
-            tol,
-            tol_min,
-            pairs,
-            detail,
-            ebound,
-            eaabb,
-            sbound,
-            saabb,
-            srect,
-            srate,
-            svalid,
-            evalid,
-            edone,
-            first,
-            first_actor,
-            first_mode,
-            pair_first,
-            mode_first,
-            degenerate,
-            swhole,
-        )
+        if stop[0] == 0:
+            _contact_group(scene, g, groups, order, opts, slabs, out, swhole)

@@ -178,35 +178,18 @@ def _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin):  #
 
 
 @njit(cache=True, nogil=True)
-def _discrete_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    g,
-    times,
-    groups,
-    order,
-    n_modes,
-    margin,
-    pairs,
-    detail,
-    clearance,
-    cap,
-    epose,
-    eok,
-    eaabb,
-    spose,
-    sok,
-    sdefined,
-    srect,
-    saabb,
-    first,
-    first_actor,
-    first_mode,
-    pair_first,
-    mode_first,
-    degenerate,
-    clear,
-):
+def _discrete_group(scene, g, groups, order, opts, inst, out):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Earliest contact (and clearance over the instants) of the plans of group g."""
+    n_modes, margin, pairs, detail, clearance, cap = (
+        opts.n_modes,
+        opts.margin,
+        opts.pairs,
+        opts.detail,
+        opts.clearance,
+        opts.cap,
+    )
+    times, epose, eok, eaabb, spose, sok, sdefined, srect, saabb = inst
+    first, first_actor, first_mode, pair_first, mode_first, degenerate, clear = out
     sact = scene[SACT]
     aframe = scene[AFRAME]
     ecore = scene[ECORE]
@@ -344,134 +327,32 @@ def _discrete_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compi
 
 
 @njit(cache=True, nogil=True)
-def discrete_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    times,
-    groups,
-    order,
-    n_modes,
-    margin,
-    pairs,
-    detail,
-    clearance,
-    cap,
-    epose,
-    eok,
-    eaabb,
-    spose,
-    sok,
-    sdefined,
-    srect,
-    saabb,
-    first,
-    first_actor,
-    first_mode,
-    pair_first,
-    mode_first,
-    degenerate,
-    clear,
-    stop,
-):
-    """Discrete check at ``times`` (prediction clock), serial (``nogil``: bring your own threads)."""
+def discrete_serial(scene, groups, order, opts, inst, out, stop):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Discrete check at ``inst.times`` (prediction clock), serial (``nogil``: bring your own threads).
+
+    ``opts``, ``inst``, ``out``: :class:`polycheck.kernels.work.Options`, ``Instants`` (filled here),
+    ``Verdicts`` (written); ``groups``, ``order``, ``stop`` as
+    :func:`polycheck.kernels.contact.contact_serial` takes them."""
     for p in range(scene[ECORE].shape[0]):
-        _plan_poses(scene, p, times, epose, eok, eaabb, margin)
+        _plan_poses(scene, p, inst.times, inst.epose, inst.eok, inst.eaabb, opts.margin)
     for j in range(scene[SACT].shape[0]):
-        _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin)
-    for g in range(groups.shape[0] - 1):
-        if stop[0] != 0:  # the deadline passed or the work was cancelled
-            break
-        _discrete_group(
-            scene,
-            g,
-            times,
-            groups,
-            order,
-            n_modes,
-            margin,
-            pairs,
-            detail,
-            clearance,
-            cap,
-            epose,
-            eok,
-            eaabb,
-            spose,
-            sok,
-            sdefined,
-            srect,
-            saabb,
-            first,
-            first_actor,
-            first_mode,
-            pair_first,
-            mode_first,
-            degenerate,
-            clear,
+        _slot_poses(
+            scene, j, inst.times, inst.spose, inst.sok, inst.sdefined, inst.srect, inst.saabb, opts.margin
         )
+    for g in range(groups.shape[0] - 1):
+        if stop[0] == 0:  # else the deadline passed or the work was cancelled
+            _discrete_group(scene, g, groups, order, opts, inst, out)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def discrete_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    times,
-    groups,
-    order,
-    n_modes,
-    margin,
-    pairs,
-    detail,
-    clearance,
-    cap,
-    epose,
-    eok,
-    eaabb,
-    spose,
-    sok,
-    sdefined,
-    srect,
-    saabb,
-    first,
-    first_actor,
-    first_mode,
-    pair_first,
-    mode_first,
-    degenerate,
-    clear,
-    stop,
-):
+def discrete_parallel(scene, groups, order, opts, inst, out, stop):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Parallel twin of :func:`discrete_serial` (prange over movers, then over plan groups)."""
     for p in prange(scene[ECORE].shape[0]):
-        _plan_poses(scene, p, times, epose, eok, eaabb, margin)
+        _plan_poses(scene, p, inst.times, inst.epose, inst.eok, inst.eaabb, opts.margin)
     for j in prange(scene[SACT].shape[0]):
-        _slot_poses(scene, j, times, spose, sok, sdefined, srect, saabb, margin)
-    for g in prange(groups.shape[0] - 1):
-        if stop[0] != 0:  # the deadline passed or the work was cancelled
-            continue
-        _discrete_group(
-            scene,
-            g,
-            times,
-            groups,
-            order,
-            n_modes,
-            margin,
-            pairs,
-            detail,
-            clearance,
-            cap,
-            epose,
-            eok,
-            eaabb,
-            spose,
-            sok,
-            sdefined,
-            srect,
-            saabb,
-            first,
-            first_actor,
-            first_mode,
-            pair_first,
-            mode_first,
-            degenerate,
-            clear,
+        _slot_poses(
+            scene, j, inst.times, inst.spose, inst.sok, inst.sdefined, inst.srect, inst.saabb, opts.margin
         )
+    for g in prange(groups.shape[0] - 1):
+        if stop[0] == 0:
+            _discrete_group(scene, g, groups, order, opts, inst, out)

@@ -280,32 +280,14 @@ def _instant_probability(  # type: ignore[no-untyped-def]  # pragma: no cover - 
 
 
 @njit(cache=True, nogil=True)
-def _probability_group(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    g,
-    groups,
-    order,
-    edges,
-    grid,
-    grid_lo,
-    grid_hi,
-    margin,
-    floor,
-    contact,
-    sbound,
-    svalid,
-    evalid,
-    eaabb,
-    smax,
-    slot_prob,
-    integrals,
-    epose,
-    sstate,
-):
+def _probability_group(scene, g, groups, order, opts, slabs, prob, epose, sstate):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Max over instants of the collision probability per (plan, slot) for the plans of group g.
 
     ``grid`` holds the instants (sorted); slab k owns ``grid[grid_lo[k]:grid_hi[k]]``.
     """
+    margin, floor = opts.margin, opts.floor
+    edges, eaabb, sbound, svalid, evalid = slabs.edges, slabs.eaabb, slabs.sbound, slabs.svalid, slabs.evalid
+    grid, grid_lo, grid_hi, contact, smax, slot_prob, integrals = prob
     sact, sstart, send, hasconf = scene[SACT], scene[SSTART], scene[SEND], scene[HASCONF]
     estart, eend, arho = scene[ESTART], scene[EEND], scene[ARHO]
     n_slabs = edges.shape[0] - 1
@@ -415,106 +397,32 @@ def _slot_scale_max(scene, edges, svalid, smax) -> None:  # type: ignore[no-unty
 
 
 @njit(cache=True, nogil=True)
-def probability_serial(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    groups,
-    order,
-    edges,
-    grid,
-    grid_lo,
-    grid_hi,
-    margin,
-    floor,
-    contact,
-    sbound,
-    svalid,
-    evalid,
-    eaabb,
-    smax,
-    slot_prob,
-    integrals,
-    stop,
-):
-    """Per (plan, slot) maximum collision probability over the instants ``grid`` (and contacts), serial."""
-    _slot_scale_max(scene, edges, svalid, smax)
-    epose = np.empty((scene[ECORE].shape[0], grid.shape[0], 4))
-    sstate = np.empty((scene[SACT].shape[0], grid.shape[0], 6))
-    _grid_states(scene, grid, epose, sstate)
+def _grid_tables(scene, slabs, prob):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """``prob.smax`` and every mover's state at the grid instants: ``(epose (P, G, 4), sstate (N, G, 6))``."""
+    _slot_scale_max(scene, slabs.edges, slabs.svalid, prob.smax)
+    epose = np.empty((scene[ECORE].shape[0], prob.grid.shape[0], 4))
+    sstate = np.empty((scene[SACT].shape[0], prob.grid.shape[0], 6))
+    _grid_states(scene, prob.grid, epose, sstate)
+    return epose, sstate
+
+
+@njit(cache=True, nogil=True)
+def probability_serial(scene, groups, order, opts, slabs, prob, stop):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+    """Per (plan, slot) maximum collision probability over the instants ``prob.grid`` (and contacts), serial.
+
+    ``opts``, ``slabs``, ``prob``: :class:`polycheck.kernels.work.Options`, ``Slabs`` (every bound
+    computed), ``Probability`` (``smax``, ``slot_prob``, ``integrals`` written); ``groups``, ``order``,
+    ``stop`` as :func:`polycheck.kernels.contact.contact_serial` takes them."""
+    epose, sstate = _grid_tables(scene, slabs, prob)
     for g in range(groups.shape[0] - 1):
-        if stop[0] != 0:  # the deadline passed or the work was cancelled
-            break
-        _probability_group(
-            scene,
-            g,
-            groups,
-            order,
-            edges,
-            grid,
-            grid_lo,
-            grid_hi,
-            margin,
-            floor,
-            contact,
-            sbound,
-            svalid,
-            evalid,
-            eaabb,
-            smax,
-            slot_prob,
-            integrals,
-            epose,
-            sstate,
-        )
+        if stop[0] == 0:  # else the deadline passed or the work was cancelled
+            _probability_group(scene, g, groups, order, opts, slabs, prob, epose, sstate)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def probability_parallel(  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    scene,
-    groups,
-    order,
-    edges,
-    grid,
-    grid_lo,
-    grid_hi,
-    margin,
-    floor,
-    contact,
-    sbound,
-    svalid,
-    evalid,
-    eaabb,
-    smax,
-    slot_prob,
-    integrals,
-    stop,
-):
+def probability_parallel(scene, groups, order, opts, slabs, prob, stop):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
     """Parallel twin of :func:`probability_serial` (prange over plan groups)."""
-    _slot_scale_max(scene, edges, svalid, smax)
-    epose = np.empty((scene[ECORE].shape[0], grid.shape[0], 4))
-    sstate = np.empty((scene[SACT].shape[0], grid.shape[0], 6))
-    _grid_states(scene, grid, epose, sstate)
+    epose, sstate = _grid_tables(scene, slabs, prob)
     for g in prange(groups.shape[0] - 1):
-        if stop[0] != 0:  # the deadline passed or the work was cancelled
-            continue
-        _probability_group(
-            scene,
-            g,
-            groups,
-            order,
-            edges,
-            grid,
-            grid_lo,
-            grid_hi,
-            margin,
-            floor,
-            contact,
-            sbound,
-            svalid,
-            evalid,
-            eaabb,
-            smax,
-            slot_prob,
-            integrals,
-            epose,
-            sstate,
-        )
+        if stop[0] == 0:
+            _probability_group(scene, g, groups, order, opts, slabs, prob, epose, sstate)
