@@ -1,5 +1,5 @@
 """Who runs the shards: this process (``local``) or Ray tasks (``ray``), both calling
-:func:`polycheck_batch.shards.run_shard`.
+a shard task (:func:`polycheck_batch.shards.run_shard`, :func:`polycheck_batch.safety.run_safety_shard`).
 
 Ray runs one task per shard (many requests each: a Ray task costs about a millisecond to schedule, a
 shard of 32 S1-sized requests about half a second to check) with ``num_cpus=1`` and numba on one thread;
@@ -18,12 +18,20 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .core import error_record
-from .shards import Shard, UsageError, run_shard, write_errors
+from .shards import Shard, UsageError, write_errors
 
 #: The engines ``--engine`` takes.
 ENGINES = ("local", "ray")
 
 Progress = Callable[[dict[str, Any]], None]
+#: A shard's work: runs it, writes its files, returns its ``done`` record (a picklable callable for Ray,
+#: e.g. a ``functools.partial`` of :func:`polycheck_batch.shards.run_shard`).
+Task = Callable[[Shard], dict[str, Any]]
+
+
+def shard_task(task: Task, shard: Shard) -> dict[str, Any]:
+    """What a Ray worker runs (Ray titles a busy worker ``ray::shard_task``)."""
+    return task(shard)
 
 
 @dataclass
@@ -37,13 +45,11 @@ class EngineRun:
     workers: int = 1
 
 
-def run_local(
-    shards: list[Shard], out_dir: str, fmt: str, run_id: str, threads: int, progress: Progress
-) -> EngineRun:
-    """Every shard in this process, one after another, numba on ``threads`` threads."""
+def run_local(shards: list[Shard], task: Task, progress: Progress) -> EngineRun:
+    """Every shard in this process, one after another."""
     run = EngineRun(workers=1)
     for shard in shards:
-        record = run_shard(shard, out_dir, fmt, run_id, threads)
+        record = task(shard)
         run.records.append(record)
         progress(record)
     return run
@@ -51,9 +57,7 @@ def run_local(
 
 def run_ray(
     shards: list[Shard],
-    out_dir: str,
-    fmt: str,
-    run_id: str,
+    task: Task,
     progress: Progress,
     *,
     address: str | None = None,
@@ -79,8 +83,9 @@ def run_ray(
         if address is None:
             kwargs["num_cpus"] = workers
         ray.init(address=address, **kwargs)
-    task = ray.remote(num_cpus=1, max_retries=max_retries)(run_shard)
-    refs = {task.remote(s, out_dir, fmt, run_id, 1): s for s in shards}
+    remote = ray.remote(num_cpus=1, max_retries=max_retries)(shard_task)
+    task_ref = ray.put(task)
+    refs = {remote.remote(task_ref, s): s for s in shards}
     run = EngineRun(workers=int(ray.cluster_resources().get("CPU", 1)))
     run.startup_s = time.perf_counter() - t0  # submitting returns at once; the rest is the cluster's start
     pending = list(refs)
@@ -113,4 +118,4 @@ def record_failures(out_dir: str, failed: list[tuple[Shard, str]]) -> int:
     return n
 
 
-__all__ = ["ENGINES", "EngineRun", "record_failures", "run_local", "run_ray"]
+__all__ = ["ENGINES", "EngineRun", "Task", "record_failures", "run_local", "run_ray", "shard_task"]

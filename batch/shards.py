@@ -170,7 +170,7 @@ def run_shard(
     """
     started = time.perf_counter()
     out = Path(out_dir)
-    _touch_attempt(out, shard.shard_id, run_id)
+    touch_attempt(out, shard.shard_id, run_id)
     requests, read_errors = read_requests(shard)
     t_read = time.perf_counter() - started
     outcome = check_requests(requests, kernel_threads=kernel_threads)
@@ -181,7 +181,7 @@ def run_shard(
     write_rows(out / "results" / f"{shard.shard_id}.{fmt}", outcome.rows, fmt)
     outcome.add_stage("write", time.perf_counter() - t0)
     record = _done_record(shard, outcome, len(requests) + len(read_errors), time.perf_counter() - started)
-    _write_atomic(out / "done" / f"{shard.shard_id}.json", json.dumps(record).encode())
+    write_atomic(out / "done" / f"{shard.shard_id}.json", json.dumps(record).encode())
     return record
 
 
@@ -197,7 +197,8 @@ def _done_record(shard: Shard, outcome: Outcome, inputs: int, seconds: float) ->
     }
 
 
-def _touch_attempt(out: Path, shard_id: str, run_id: str) -> None:
+def touch_attempt(out: Path, shard_id: str, run_id: str) -> None:
+    """Leave a file for this attempt at the shard (the retries are counted from them)."""
     folder = out / "attempts"
     folder.mkdir(parents=True, exist_ok=True)
     (folder / f"{run_id}.{shard_id}.{uuid.uuid4().hex[:8]}").touch()
@@ -221,13 +222,13 @@ def finished(out_dir: str, shard_id: str) -> dict[str, Any] | None:
 
 def write_errors(path: Path, errors: list[dict[str, Any]]) -> None:
     """The errors file: one JSON record per line."""
-    _write_atomic(path, "".join(json.dumps(e) + "\n" for e in errors).encode())
+    write_atomic(path, "".join(json.dumps(e) + "\n" for e in errors).encode())
 
 
 def write_rows(path: Path, rows: list[dict[str, Any]], fmt: str) -> None:
     """The result rows as Parquet (one typed column per field, empty shards included) or JSON lines."""
     if fmt == "jsonl":
-        _write_atomic(path, "".join(json.dumps(r) + "\n" for r in rows).encode())
+        write_atomic(path, "".join(json.dumps(r) + "\n" for r in rows).encode())
         return
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -262,7 +263,8 @@ def _tmp_name(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{uuid.uuid4().hex[:8]}")
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temporary name beside ``path``, flush it to disk, rename it to ``path``."""
     tmp = _tmp_name(path)
     with open(tmp, "wb") as f:
         f.write(data)
@@ -295,6 +297,8 @@ __all__ = [
     "remove_leftovers",
     "row_schema",
     "run_shard",
+    "touch_attempt",
+    "write_atomic",
     "write_errors",
     "write_rows",
 ]

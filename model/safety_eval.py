@@ -200,14 +200,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from polycheck_model.inference import DEFAULT_CHECKPOINT, Predictor
-    from polycheck_model.snapshots import predict_snapshot
     from tqdm import tqdm
 
-    from polycheck.checking import check
     from polycheck.io import load_tracks
-    from polycheck.planning import Sampling, sample_plans
-    from polycheck.snapshot import take_snapshot
 
     if args.every <= 0 or args.egos < 1 or args.plans < 1:
         raise EvalError("--every must be > 0 and --egos, --plans >= 1")
@@ -217,82 +212,128 @@ def _run(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         raise EvalError(f"--data: {exc}") from None
     maps = _lane_maps(paths)
-    predictor = Predictor.from_checkpoint(DEFAULT_CHECKPOINT)
-    wp = (
-        Predictor.from_checkpoint(WP_CHECKPOINT)
-        if WP_CHECKPOINT.is_file() and not args.truth_as_prediction
-        else None
-    )
-    history, horizon = predictor.history_s, predictor.horizon_s
-    scenes = list(table.scene_ids)
-    trained: set[str] = set()
-    if not args.include_train and not args.truth_as_prediction and SPLITS.is_file():
-        trained = {k for k, v in json.loads(SPLITS.read_text())["scenes"].items() if v == "train"}
-        scenes = [s for s in scenes if s not in trained]
+    evaluator = Evaluator.load(args.truth_as_prediction, args.plans)
+    scenes, trained = evaluated_scenes(table, args.include_train or args.truth_as_prediction)
     if args.quick:
         scenes = scenes[:: max(1, len(scenes) // 6)][:6]
     if args.scenes is not None:
         scenes = scenes[: args.scenes]
-    work = [
-        (s, t0, ego)
-        for s in scenes
-        for t0, ego in _instants(
-            table, s, args.every * (2 if args.quick else 1), history, horizon, 1 if args.quick else args.egos
-        )
-    ]
+    every = args.every * (2 if args.quick else 1)
+    egos = 1 if args.quick else args.egos
+    work = [(s, t0, ego) for s in scenes for t0, ego in evaluator.instants(table, s, every, egos)]
     if not work:
         raise EvalError(
             "no planning instant: no vehicle is recorded for the model's history plus its horizon"
         )
-    tallies: dict[str, Tally] = {}
-    sampling_misses = 0
-    overlapping_at_t0 = 0
+    summary = Summary()
     started = time.perf_counter()
-    times_10 = np.arange(1, round(horizon / 0.1) + 1) * 0.1
-    times_2 = np.arange(1, round(horizon / 0.5) + 1) * 0.5
-    per_scene: dict[str, int] = {}
     for scene, t0, ego in tqdm(work, desc="safety-eval", unit="cycle"):
-        snap = take_snapshot(table, scene, t0, ego=ego, history_s=history, horizon_s=horizon)
+        summary.add(scene, evaluator.cycle(table, maps.get(scene), scene, t0, ego))
+    seconds = time.perf_counter() - started
+    report = summary.report(
+        command="polycheck safety-eval " + " ".join(sys.argv[2:] if _from_cli() else []),
+        data=[str(p) for p in paths],
+        left_out=sorted(s for s in trained if s in set(table.scene_ids)),
+        horizon_s=evaluator.horizon,
+        plans=args.plans,
+        seconds=seconds,
+    )
+    write_report(report, args.out)
+    return 0
+
+
+@dataclass
+class Cycle:
+    """One planning instant evaluated: ``status`` "ok", or why it was left out ("no actors", "no plans",
+    "overlapping at t0"); for "ok", per method its flags, first contacts (s) and check seconds, and the
+    truth (plans that truly collide, their true first contact)."""
+
+    status: str
+    methods: dict[str, tuple[np.ndarray, np.ndarray, float]] = field(default_factory=dict)
+    true_hit: np.ndarray | None = None
+    true_first: np.ndarray | None = None
+    sampling_misses: int = 0
+
+
+class Evaluator:
+    """The models and settings that evaluate planning cycles: loaded once per process (a batch worker
+    keeps one for all its shards)."""
+
+    def __init__(self, predictor: Any, wp: Any, truth_as_prediction: bool, plans: int) -> None:
+        self.predictor = predictor
+        self.wp = wp
+        self.truth_as_prediction = truth_as_prediction
+        self.plans = plans
+        self.history: float = predictor.history_s
+        self.horizon: float = predictor.horizon_s
+        self.times_10 = np.arange(1, round(self.horizon / 0.1) + 1) * 0.1
+        self.times_2 = np.arange(1, round(self.horizon / 0.5) + 1) * 0.5
+        self.warm = False
+
+    @classmethod
+    def load(cls, truth_as_prediction: bool = False, plans: int = 300) -> Evaluator:
+        """The shipped polynomial model and, when shipped, the waypoint model (not with the truth)."""
+        from polycheck_model.inference import DEFAULT_CHECKPOINT, Predictor
+
+        predictor = Predictor.from_checkpoint(DEFAULT_CHECKPOINT)
+        wp = (
+            Predictor.from_checkpoint(WP_CHECKPOINT)
+            if WP_CHECKPOINT.is_file() and not truth_as_prediction
+            else None
+        )
+        return cls(predictor, wp, truth_as_prediction, plans)
+
+    def instants(self, table: Any, scene: str, every: float, egos: int) -> list[tuple[float, str]]:
+        """The planning instants ``(t0, ego id)`` of ``scene``."""
+        return _instants(table, scene, every, self.history, self.horizon, egos)
+
+    def cycle(self, table: Any, lane_map: Any, scene: str, t0: float, ego: str) -> Cycle:
+        """Sample plans for ``ego`` at ``t0``, check them against the recorded futures (the truth) and
+        against every method's prediction."""
+        from polycheck_model.snapshots import predict_snapshot
+
+        from polycheck.checking import check
+        from polycheck.planning import Sampling, sample_plans
+        from polycheck.snapshot import take_snapshot
+
+        snap = take_snapshot(table, scene, t0, ego=ego, history_s=self.history, horizon_s=self.horizon)
         if not snap.actors:
-            continue
+            return Cycle("no actors")
         state = snap.ego_state()
         try:
             plans = sample_plans(
-                state, maps.get(scene), sampling=Sampling(horizon=horizon), max_plans=args.plans
+                state, lane_map, sampling=Sampling(horizon=self.horizon), max_plans=self.plans
             )
         except ValueError:
-            continue
+            return Cycle("no plans")
         truth_pred = snap.futures()
         truth = check(truth_pred, plans.plans, clearance=False, pairs=False)
         true_hit = np.asarray(truth.collides)
         true_first = np.asarray(truth.first_time)
         if np.all(true_first == 0.0):  # the recorded boxes already overlap at t0: no plan can avoid it
-            overlapping_at_t0 += 1
-            continue
-        per_scene[scene] = per_scene.get(scene, 0) + 1
-        if args.truth_as_prediction:
+            return Cycle("overlapping at t0")
+        if self.truth_as_prediction:
             poly = truth_pred
             cv = truth_pred
         else:
-            lane_map = maps.get(scene)
             centre_lines = None if lane_map is None else [ll.centre for ll in lane_map]
-            poly, _ = predict_snapshot(snap, predictor, lanes=centre_lines)
+            poly, _ = predict_snapshot(snap, self.predictor, lanes=centre_lines)
             cv, _ = predict_snapshot(snap, None)
         methods: list[tuple[str, Any, dict[str, Any]]] = []
         for conf in CONFIDENCES:
             suffix = "" if conf is None else f", alpha {conf:g}"
             methods.append((f"poly continuous{suffix}", poly, {"confidence": conf}))
-            methods.append((f"poly 10 Hz{suffix}", poly, {"confidence": conf, "times": times_10}))
-            methods.append((f"poly 2 Hz{suffix}", poly, {"confidence": conf, "times": times_2}))
-            if not args.truth_as_prediction:
+            methods.append((f"poly 10 Hz{suffix}", poly, {"confidence": conf, "times": self.times_10}))
+            methods.append((f"poly 2 Hz{suffix}", poly, {"confidence": conf, "times": self.times_2}))
+            if not self.truth_as_prediction:
                 methods.append((f"CV continuous{suffix}", cv, {"confidence": conf}))
-        if wp is not None:
-            wpred, _ = predict_snapshot(snap, wp)
+        if self.wp is not None:
+            wpred, _ = predict_snapshot(snap, self.wp)
             for conf in CONFIDENCES:
                 suffix = "" if conf is None else f", alpha {conf:g}"
-                methods.append((f"WP 10 Hz{suffix}", wpred, {"confidence": conf, "times": times_10}))
-        results: dict[str, Any] = {}
-        first_cycle = not tallies
+                methods.append((f"WP 10 Hz{suffix}", wpred, {"confidence": conf, "times": self.times_10}))
+        out = Cycle("ok", true_hit=true_hit, true_first=true_first)
+        first_cycle = not self.warm
         for name, pred, opts in methods:
             t = time.perf_counter()
             try:
@@ -306,9 +347,8 @@ def _run(args: argparse.Namespace) -> int:
                 raise
             seconds = time.perf_counter() - t
             flagged, first = _flags(res)
-            tallies.setdefault(name, Tally()).add(flagged, first, true_hit, true_first, seconds)
-            results[name] = flagged
-        if not args.truth_as_prediction:
+            out.methods[name] = (flagged, first, seconds)
+        if not self.truth_as_prediction:
             if first_cycle:
                 check(poly, plans.plans, clearance=False, pairs=False, probability=True)
             t = time.perf_counter()
@@ -316,27 +356,111 @@ def _run(args: argparse.Namespace) -> int:
             seconds = time.perf_counter() - t
             for thr in THRESHOLDS:
                 flagged, first = _flags(res, thr)
-                tallies.setdefault(f"poly probability >= {thr:g}", Tally()).add(
-                    flagged, first, true_hit, true_first, seconds
-                )
-        if "poly continuous" in results and "poly 10 Hz" in results:
-            sampling_misses += int((results["poly continuous"] & ~results["poly 10 Hz"] & true_hit).sum())
-    seconds = time.perf_counter() - started
-    rows = {name: tally.row() for name, tally in tallies.items()}
-    report = {
-        "command": "polycheck safety-eval " + " ".join(sys.argv[2:] if _from_cli() else []),
-        "data": [str(p) for p in paths],
-        "cycles": sum(per_scene.values()),
-        "scenes": len(per_scene),
-        "left_out_train_scenes": sorted(s for s in trained if s in set(table.scene_ids)),
-        "horizon_s": horizon,
-        "plans_per_cycle": args.plans,
-        "sampling_misses": sampling_misses,
-        "skipped_overlapping_at_t0": overlapping_at_t0,
-        "seconds": round(seconds, 1),
-        "methods": rows,
-    }
-    out: Path = args.out
+                out.methods[f"poly probability >= {thr:g}"] = (flagged, first, seconds)
+        self.warm = True
+        if "poly continuous" in out.methods and "poly 10 Hz" in out.methods:
+            continuous, sampled = out.methods["poly continuous"][0], out.methods["poly 10 Hz"][0]
+            out.sampling_misses = int((continuous & ~sampled & true_hit).sum())
+        return out
+
+
+def evaluated_scenes(table: Any, include_train: bool) -> tuple[list[str], set[str]]:
+    """The scenes of ``table`` to evaluate (those the shipped model trained on left out unless
+    ``include_train``) and the training scenes."""
+    scenes = list(table.scene_ids)
+    trained: set[str] = set()
+    if not include_train and SPLITS.is_file():
+        trained = {k for k, v in json.loads(SPLITS.read_text())["scenes"].items() if v == "train"}
+        scenes = [s for s in scenes if s not in trained]
+    return scenes, trained
+
+
+@dataclass
+class Summary:
+    """The tallies of many cycles, in the order methods first appear; mergeable (batch shards)."""
+
+    tallies: dict[str, Tally] = field(default_factory=dict)
+    per_scene: dict[str, int] = field(default_factory=dict)
+    sampling_misses: int = 0
+    overlapping_at_t0: int = 0
+
+    def add(self, scene: str, cycle: Cycle) -> None:
+        """Fold one evaluated cycle in."""
+        if cycle.status == "overlapping at t0":
+            self.overlapping_at_t0 += 1
+        if cycle.status != "ok":
+            return
+        assert cycle.true_hit is not None and cycle.true_first is not None
+        self.per_scene[scene] = self.per_scene.get(scene, 0) + 1
+        for name, (flagged, first, seconds) in cycle.methods.items():
+            self.tallies.setdefault(name, Tally()).add(
+                flagged, first, cycle.true_hit, cycle.true_first, seconds
+            )
+        self.sampling_misses += cycle.sampling_misses
+
+    def merge(self, other: Summary) -> None:
+        """Fold another summary in (its methods after this one's)."""
+        for name, t in other.tallies.items():
+            mine = self.tallies.setdefault(name, Tally())
+            mine.flagged_true += t.flagged_true
+            mine.colliding += t.colliding
+            mine.flagged_free += t.flagged_free
+            mine.free += t.free
+            mine.time_errors.extend(t.time_errors)
+            mine.seconds += t.seconds
+            mine.plans += t.plans
+        for scene, n in other.per_scene.items():
+            self.per_scene[scene] = self.per_scene.get(scene, 0) + n
+        self.sampling_misses += other.sampling_misses
+        self.overlapping_at_t0 += other.overlapping_at_t0
+
+    def to_json(self) -> dict[str, Any]:
+        """Plain data (a batch shard's record)."""
+        return {
+            "tallies": {name: vars(t) for name, t in self.tallies.items()},
+            "per_scene": self.per_scene,
+            "sampling_misses": self.sampling_misses,
+            "overlapping_at_t0": self.overlapping_at_t0,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Summary:
+        """The inverse of :meth:`to_json`."""
+        return cls(
+            {name: Tally(**t) for name, t in data["tallies"].items()},
+            dict(data["per_scene"]),
+            int(data["sampling_misses"]),
+            int(data["overlapping_at_t0"]),
+        )
+
+    def report(
+        self,
+        *,
+        command: str,
+        data: list[str],
+        left_out: list[str],
+        horizon_s: float,
+        plans: int,
+        seconds: float,
+    ) -> dict[str, Any]:
+        """The ``safety_eval.json`` report."""
+        return {
+            "command": command,
+            "data": data,
+            "cycles": sum(self.per_scene.values()),
+            "scenes": len(self.per_scene),
+            "left_out_train_scenes": left_out,
+            "horizon_s": horizon_s,
+            "plans_per_cycle": plans,
+            "sampling_misses": self.sampling_misses,
+            "skipped_overlapping_at_t0": self.overlapping_at_t0,
+            "seconds": round(seconds, 1),
+            "methods": {name: tally.row() for name, tally in self.tallies.items()},
+        }
+
+
+def write_report(report: dict[str, Any], out: Path) -> None:
+    """``safety_eval.json``, ``.md`` and ``.png`` in ``out``; prints the table."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "safety_eval.json").write_text(json.dumps(report, indent=1) + "\n")
     md = _table(report)
@@ -345,9 +469,8 @@ def _run(args: argparse.Namespace) -> int:
     print(md)
     print(
         f"wrote {out / 'safety_eval.json'}, {out / 'safety_eval.md'}, {out / 'safety_eval.png'} "
-        f"({seconds:.0f} s)"
+        f"({report['seconds']:.0f} s)"
     )
-    return 0
 
 
 def _from_cli() -> bool:

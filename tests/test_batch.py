@@ -210,3 +210,25 @@ def test_discover_names_shards_deterministically(request_dir: tuple[Path, dict[s
     assert [s.shard_id for s in a.shards] == ["files-00000", "files-00001", "files-00002", "jsonl-00000"]
     assert a == b
     assert a.shards[0].names == ("cycle000.json", "cycle001.msgpack", "cycle002.arrays", "cycle003.json")
+
+
+def test_safety_eval_mode_gives_the_safety_eval_report(tmp_path: Path) -> None:
+    """One shard per scene (the three US101-14 configurations are one scene, as the loader groups them);
+    the merged report equals ``polycheck safety-eval``'s on the same files, but for timings."""
+    sample = Path(__file__).resolve().parents[1] / "data" / "sample" / "commonroad" / "ngsim" / "US101"
+    opts = ["--every", "2", "--egos", "1", "--plans", "60", "--truth-as-prediction"]
+    assert main(["safety-eval", "--data", str(sample), *opts, "--out", str(tmp_path / "direct")]) == 0
+    assert run_cli("--safety-eval", "--input", str(sample), *opts, "--out", str(tmp_path / "batch")) == 0
+    direct = json.loads((tmp_path / "direct" / "safety_eval.json").read_text())
+    batch = json.loads((tmp_path / "batch" / "safety_eval.json").read_text())
+    for key in ("cycles", "scenes", "left_out_train_scenes", "sampling_misses", "skipped_overlapping_at_t0"):
+        assert batch[key] == direct[key], key
+    assert direct["cycles"] >= 2
+    assert list(batch["methods"]) == list(direct["methods"])
+    for name, row in direct["methods"].items():
+        assert {k: v for k, v in batch["methods"][name].items() if k != "plans_per_s"} == {
+            k: v for k, v in row.items() if k != "plans_per_s"
+        }, name
+    s = summary(tmp_path / "batch")
+    assert s["mode"] == "safety-eval" and s["inputs"] == s["results"] == 2 and s["errors"] == 0
+    assert (tmp_path / "batch" / "safety_eval.png").is_file()

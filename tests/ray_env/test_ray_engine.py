@@ -52,7 +52,7 @@ def test_ray_rows_equal_local_and_in_process(
 
 
 def _shard_workers() -> list[int]:
-    """PIDs of Ray workers running a shard now (Ray titles a busy worker ``ray::run_shard``)."""
+    """PIDs of Ray workers running a shard now (Ray titles a busy worker ``ray::shard_task``)."""
     pids = []
     for entry in os.listdir("/proc"):
         if entry.isdigit():
@@ -60,7 +60,7 @@ def _shard_workers() -> list[int]:
                 cmdline = Path(f"/proc/{entry}/cmdline").read_bytes()
             except OSError:
                 continue
-            if cmdline.startswith(b"ray::run_shard"):
+            if cmdline.startswith(b"ray::shard_task"):
                 pids.append(int(entry))
     return pids
 
