@@ -105,6 +105,16 @@ STEPS = (
         "how soon a disconnect frees its slot.",
     ),
     Step(
+        "batch",
+        "Batch checking: local engine and Ray (polycheck batch)",
+        (".venv-ray/bin/python benchmarks/bench_batch.py --out {out}",),
+        (".venv-ray/bin/python benchmarks/bench_batch.py --requests 32 --reps 1 --out {out}",),
+        "batch.md",
+        "Logged S1 cycles through `polycheck batch`: this process against Ray with 1 and 2 workers, start-up "
+        "apart, and the cluster size for a million cycles an hour. Runs in the Ray environment "
+        "(`.venv-ray`, built by tests/test_batch_ray.py).",
+    ),
+    Step(
         "model",
         "Predictor inference",
         ("python benchmarks/bench_model.py --out {out}/model.json",),
