@@ -38,7 +38,7 @@ def _arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     safety = parser.add_argument_group(
         "safety evaluation",
-        "--safety-eval: --input names scene data (CommonRoad .xml/.xml.gz, track tables), one shard a file; "
+        "--safety-eval: --input names scene data (CommonRoad .xml/.xml.gz, track tables), a shard a scene; "
         "writes polycheck safety-eval's report (safety_eval.json, .md, .png) to --out",
     )
     safety.add_argument("--safety-eval", action="store_true", help="run the safety evaluation's scenes")

@@ -46,13 +46,23 @@ class EngineRun:
 
 
 def run_local(shards: list[Shard], task: Task, progress: Progress) -> EngineRun:
-    """Every shard in this process, one after another."""
+    """Every shard in this process, one after another; a shard that raises is recorded as failed (its
+    inputs land in the errors file) and the others still run."""
     run = EngineRun(workers=1)
     for shard in shards:
-        record = task(shard)
+        try:
+            record = task(shard)
+        except Exception as exc:  # a bug or an unexpected input: the run goes on, the shard is retried later
+            run.failed.append((shard, _reason(exc)))
+            continue
         run.records.append(record)
         progress(record)
     return run
+
+
+def _reason(exc: BaseException) -> str:
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {text}"
 
 
 def run_ray(
@@ -96,9 +106,7 @@ def run_ray(
                 record = ray.get(ref)
             except Exception as exc:  # retries exhausted (a worker died every time) or a bug in a shard
                 shard = refs[ref]
-                run.failed.append(
-                    (shard, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
-                )
+                run.failed.append((shard, _reason(exc)))
                 continue
             run.records.append(record)
             progress(record)

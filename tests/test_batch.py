@@ -232,3 +232,31 @@ def test_safety_eval_mode_gives_the_safety_eval_report(tmp_path: Path) -> None:
     s = summary(tmp_path / "batch")
     assert s["mode"] == "safety-eval" and s["inputs"] == s["results"] == 2 and s["errors"] == 0
     assert (tmp_path / "batch" / "safety_eval.png").is_file()
+
+
+def test_a_shard_that_raises_is_recorded_and_the_rest_still_run(
+    request_dir: tuple[Path, dict[str, Any]], tmp_path: Path
+) -> None:
+    """Fault injection into the local engine: the real shard task, but one shard raises (as a bug would)."""
+    from polycheck_batch import engines
+
+    folder, expected = request_dir
+    out = tmp_path / "run"
+    found = shards.discover(str(folder), 4).shards
+
+    def task(shard: shards.Shard) -> dict[str, Any]:
+        if shard.shard_id == "files-00001":
+            raise RuntimeError("injected\nsecond line")
+        return shards.run_shard(shard, str(out))
+
+    run = engines.run_local(found, task, lambda record: None)
+    assert [s.shard_id for s, _ in run.failed] == ["files-00001"]
+    assert run.failed[0][1] == "RuntimeError: injected"
+    assert engines.record_failures(str(out), run.failed) == 4
+    errors = read_errors(out)
+    assert sorted(e["request_id"] for e in errors) == list(found[1].names)
+    assert {e["error"] for e in errors} == {"shard_failed"}
+    assert shards.finished(str(out), "files-00001") is None  # a rerun tries it again
+    failed = set(found[1].names)
+    want = {k: v for k, v in expected.items() if k.split(":")[0] not in failed}
+    assert_rows_match(read_rows(out), want)
