@@ -5,7 +5,9 @@ Ray runs one task per shard (many requests each: a Ray task costs about a millis
 shard of 32 S1-sized requests about half a second to check) with ``num_cpus=1`` and numba on one thread;
 a task whose worker dies is retried by Ray (``max_retries``), and its files are simply written again.
 Ray reuses its worker processes, so the imports and the numba kernels (loaded from the on-disk cache) are
-paid once per worker, not per task: a stateful actor pool would buy nothing more here. The workers read
+paid once per worker, not per task. Measured against Ray Data ``map_batches`` with a stateful callable
+class (``benchmarks/bench_batch.py``): that starts an actor pool every run (4.9 s here) and then checked
+32 S1 requests/s against the tasks' 60.5 on 2 workers. The workers read
 the inputs and write the outputs themselves, so on a multi-node cluster ``--input`` and ``--out`` must be
 on storage every node sees.
 """

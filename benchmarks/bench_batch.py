@@ -10,8 +10,12 @@ whole set ``--reps`` times into fresh output directories; a row is the median re
 command (discovery, reading, checking, writing Parquet, the summary). Ray rows are timed on a running
 cluster whose workers have already run one shard each ("warm"); the cluster's start (``ray.init``) and the
 first run on fresh workers (imports, numba kernels from the on-disk cache) are reported apart as start-up.
-A row with one request per shard shows what Ray's per-task overhead costs. Writes ``batch.json`` and
-``batch.md`` to ``--out``, with the estimate of the cluster size for a million cycles an hour.
+A row with one request per shard shows what Ray's per-task overhead costs. With ``ray[data]`` installed
+(``pip install "ray[data]"`` in the Ray environment: pandas, fsspec), a row runs the same requests as Ray
+Data ``map_batches`` over the file paths with a stateful callable class (2 actors, each warming the service
+code and kernels once, ``--shard-size`` paths per batch, Parquet written by ``write_parquet``): the
+alternative to tasks the issue asked to measure. Writes ``batch.json`` and ``batch.md`` to ``--out``, with
+the estimate of the cluster size for a million cycles an hour.
 """
 
 from __future__ import annotations
@@ -52,6 +56,42 @@ def _run(args: list[str], out: Path) -> dict[str, Any]:
     summary: dict[str, Any] = json.loads((out / "summary.json").read_text())
     summary["command_s"] = wall
     return summary
+
+
+class CheckPaths:
+    """Ray Data's stateful callable: the same shard work (:func:`polycheck_batch.core.check_requests`) on
+    a batch of request paths; constructed once per actor."""
+
+    def __init__(self) -> None:
+        from polycheck_batch.core import Request, check_requests
+
+        self.request, self.check = Request, check_requests
+        self.check([self.request("warm", (PAYLOADS / "s1.json").read_bytes())])  # imports, kernels
+
+    def __call__(self, batch: dict[str, Any]) -> dict[str, Any]:
+        """Rows of every request of the batch (``batch["path"]``), as columns."""
+        from polycheck_batch.core import ROW_FIELDS, SUFFIX_MEDIA
+
+        requests = [
+            self.request(Path(p).name, Path(p).read_bytes(), SUFFIX_MEDIA[Path(p).suffix])
+            for p in batch["path"]
+        ]
+        rows = self.check(requests).rows
+        return {k: [r[k] for r in rows] for k in ROW_FIELDS}
+
+
+def _ray_data(folder: Path, out: Path, batch_size: int) -> float:
+    """Seconds for Ray Data to check every request file of ``folder`` and write Parquet to ``out``."""
+    import ray.data
+
+    shutil.rmtree(out, ignore_errors=True)
+    t0 = time.perf_counter()
+    paths = sorted(str(p) for p in folder.iterdir())
+    ds = ray.data.from_items([{"path": p} for p in paths])
+    ds.map_batches(
+        CheckPaths, batch_size=batch_size, compute=ray.data.ActorPoolStrategy(size=2)
+    ).write_parquet(str(out))
+    return time.perf_counter() - t0
 
 
 def _row(name: str, summaries: list[dict[str, Any]], n: int, **extra: Any) -> dict[str, Any]:
@@ -113,6 +153,26 @@ def main() -> None:
                         cold_run_s=cold["command_s"],
                     )
                 )
+                if workers == 2 and suffix == ".json" and _has_ray_data():
+                    ray.data.DataContext.get_current().enable_progress_bars = False
+                    _ray_data(folder, work / "rd-warm", args.shard_size)  # the actors' start, apart
+                    walls = [_ray_data(folder, work / f"rd{r}", args.shard_size) for r in range(args.reps)]
+                    # a run of 2 requests: what every run pays before its first row (the actor pool's start)
+                    two = _inputs(work / "two", 2, suffix)
+                    fixed = statistics.median(
+                        _ray_data(two, work / f"rd2-{r}", args.shard_size) for r in range(args.reps)
+                    )
+                    rows.append(
+                        _row(
+                            "Ray Data map_batches, 2 actors (JSON)",
+                            [{"command_s": w, "stages_s": {}} for w in walls],
+                            n,
+                            workers=2,
+                            body=label,
+                            per_run_s=fixed,
+                            marginal_requests_per_s=(n - 2) / max(1e-9, statistics.median(walls) - fixed),
+                        )
+                    )
                 if workers == 2 and suffix == ".json":
                     tiny = [
                         _run(["--input", str(folder), "--shard-size", "1", "--engine", "ray"], work / f"t{r}")
@@ -144,6 +204,14 @@ def main() -> None:
     print(_markdown(report))
 
 
+def _has_ray_data() -> bool:
+    try:
+        import ray.data  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def _estimate(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Workers for a million cycles an hour, from the best measured per-worker cost of each body format."""
     out = {}
@@ -166,8 +234,13 @@ def _markdown(report: dict[str, Any]) -> str:
     ]
     for r in report["rows"]:
         start = f"{r['ray_init_s']:.1f} / {r['cold_run_s']:.1f}" if "ray_init_s" in r else "—"
+        if "per_run_s" in r:
+            rate = r["marginal_requests_per_s"]
+            start = f"{r['per_run_s']:.1f} every run (its actor pool); after it {rate:.1f} req/s"
         st = r["stages_s"]
-        stages = " / ".join(f"{st.get(k, 0.0):.2f}" for k in ("parse", "convert", "check", "write"))
+        stages = (
+            " / ".join(f"{st.get(k, 0.0):.2f}" for k in ("parse", "convert", "check", "write")) if st else "—"
+        )
         lines.append(
             f"| {r['engine']} | {r['requests_per_s']:.1f} | {r['wall_s']:.2f} | {start} | {stages} |"
         )
