@@ -198,10 +198,11 @@ def _done_record(shard: Shard, outcome: Outcome, inputs: int, seconds: float) ->
 
 
 def touch_attempt(out: Path, shard_id: str, run_id: str) -> None:
-    """Leave a file for this attempt at the shard (the retries are counted from them)."""
+    """Leave ``attempts/<run>.<shard>.<pid>.<random>`` for this attempt at the shard: the run's retries are
+    counted from them (an attempt whose worker dies before this line is retried by Ray but not counted)."""
     folder = out / "attempts"
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / f"{run_id}.{shard_id}.{uuid.uuid4().hex[:8]}").touch()
+    (folder / f"{run_id}.{shard_id}.{os.getpid()}.{uuid.uuid4().hex[:8]}").touch()
 
 
 def count_attempts(out_dir: str, run_id: str) -> int:

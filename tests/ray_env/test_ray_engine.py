@@ -51,18 +51,17 @@ def test_ray_rows_equal_local_and_in_process(
     assert summary(ray_out)["shards_skipped"] == 5 and summary(ray_out)["shards_run"] == 0
 
 
-def _shard_workers() -> list[int]:
-    """PIDs of Ray workers running a shard now (Ray titles a busy worker ``ray::shard_task``)."""
-    pids = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                cmdline = Path(f"/proc/{entry}/cmdline").read_bytes()
-            except OSError:
-                continue
-            if cmdline.startswith(b"ray::shard_task"):
-                pids.append(int(entry))
-    return pids
+def _busy_shard_worker(out: Path) -> int | None:
+    """The PID of a worker inside a shard now: its attempt file (``<run>.<shard>.<pid>.<random>``) is
+    there and the shard has no done record yet."""
+    folder = out / "attempts"
+    if not folder.is_dir():
+        return None
+    for path in folder.iterdir():
+        _, shard_id, pid, _ = path.name.split(".")
+        if not (out / "done" / f"{shard_id}.json").exists() and Path(f"/proc/{pid}").exists():
+            return int(pid)
+    return None
 
 
 def test_killed_worker_is_retried_and_nothing_is_lost(
@@ -72,21 +71,21 @@ def test_killed_worker_is_retried_and_nothing_is_lost(
     out = tmp_path / "run"
     killed: list[int] = []
 
-    def kill_one() -> None:  # the first worker seen running a shard, once
+    def kill_one() -> None:  # the first worker seen inside a shard, once: that attempt must be retried
         deadline = time.monotonic() + 120
         while not killed and time.monotonic() < deadline:
-            for pid in _shard_workers():
+            pid = _busy_shard_worker(out)
+            if pid is not None:
                 os.kill(pid, signal.SIGKILL)
                 killed.append(pid)
-                break
-            time.sleep(0.005)
+            time.sleep(0.002)
 
     killer = threading.Thread(target=kill_one)
     killer.start()
     args = ["batch", "--no-progress", "--input", str(folder), "--shard-size", "2", "--out", str(out)]
     rc = main([*args, "--engine", "ray", "--max-retries", "3"])
     killer.join()
-    assert killed, "no worker was seen running a shard"
+    assert killed, "no worker was seen inside a shard"
     assert rc == 0
     s = summary(out)
     assert s["retries"] >= 1
