@@ -557,7 +557,7 @@ def _plot(report: dict[str, Any], path: Path) -> None:
     )
     ax.set_xlabel("false-alarm rate (share of truly free plans flagged)")
     ax.set_ylabel("recall (share of truly colliding plans flagged)")
-    ax.set_xlim(0, 1)
+    ax.set_xlim(-0.02, 1)  # markers at a false-alarm rate of 0 stay whole
     low = min((r["recall"] for r in report["methods"].values() if math.isfinite(r["recall"])), default=0.0)
     ax.set_ylim(max(0.0, math.floor((low - 0.05) * 20) / 20), 1.005)
     ax.grid(alpha=0.3)

@@ -104,6 +104,19 @@ def json_lines(path: Path, n: int, offset: int = 0) -> dict[str, list[dict[str, 
     return expected
 
 
+def request_set(folder: Path, n_files: int, n_lines: int) -> dict[str, list[dict[str, Any]]]:
+    """``n_files`` request files and a JSON-lines shard of ``n_lines`` in ``folder``; request id → rows."""
+    expected = write_requests(folder, n_files)
+    expected |= json_lines(folder / "more.jsonl", n_lines)
+    return expected
+
+
+def summary(out: Path) -> dict[str, Any]:
+    """The run's ``summary.json``."""
+    data: dict[str, Any] = json.loads((out / "summary.json").read_text())
+    return data
+
+
 def read_rows(out: Path) -> list[dict[str, Any]]:
     """Every result row of a run (Parquet or JSON lines), in no particular order."""
     import pyarrow.parquet as pq

@@ -17,7 +17,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from batch_support import assert_rows_match, json_lines, read_errors, read_rows, write_requests
+from batch_support import assert_rows_match, read_errors, read_rows, request_set, summary
 from polycheck_batch import core, shards
 
 from polycheck.cli import main
@@ -29,17 +29,10 @@ def run_cli(*args: str) -> int:
     return main(["batch", "--no-progress", *args])
 
 
-def summary(out: Path) -> dict[str, Any]:
-    data: dict[str, Any] = json.loads((out / "summary.json").read_text())
-    return data
-
-
 @pytest.fixture(scope="module")
 def request_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, list[dict[str, Any]]]]:
     folder = tmp_path_factory.mktemp("requests")
-    expected = write_requests(folder, 9)
-    expected |= json_lines(folder / "more.jsonl", 3)
-    return folder, expected
+    return folder, request_set(folder, 9, 3)
 
 
 def test_rows_equal_in_process_check(request_dir: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:

@@ -3,7 +3,6 @@ verdicts; a worker killed mid-run is retried by Ray and every request is still a
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import threading
@@ -12,24 +11,17 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from batch_support import assert_rows_match, json_lines, read_errors, read_rows, write_requests
+from batch_support import assert_rows_match, read_errors, read_rows, request_set, summary
 
 from polycheck.cli import main
 
 pytestmark = pytest.mark.usefixtures("ray_cluster")
 
 
-def summary(out: Path) -> dict[str, Any]:
-    data: dict[str, Any] = json.loads((out / "summary.json").read_text())
-    return data
-
-
 @pytest.fixture(scope="module")
 def request_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, list[dict[str, Any]]]]:
     folder = tmp_path_factory.mktemp("requests")
-    expected = write_requests(folder, 12)
-    expected |= json_lines(folder / "more.jsonl", 4)
-    return folder, expected
+    return folder, request_set(folder, 12, 4)
 
 
 def test_ray_rows_equal_local_and_in_process(
